@@ -1,0 +1,52 @@
+"""jaxscale: online trajectory scaling for robot manipulators, in JAX.
+
+Block diagram (paper Fig. 2): time-law generator → bounds estimator → scaling filter →
+path generator → controller → plant. One private module per block; this is the flat
+public API.
+"""
+
+from ._bounds import (
+    BIG,
+    Binding,
+    BoundsReport,
+    JointLimits,
+    Kind,
+    Limit,
+    PathLimits,
+    Rows,
+    limit,
+    row_interval,
+)
+from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
+from ._path import (
+    Path,
+    PathDerivatives,
+    path_derivatives,
+    rp_ellipse,
+    spline_path,
+    stack_paths,
+    thesis_path2,
+    thesis_path3,
+)
+from ._scaler import (
+    Sample,
+    Scaler,
+    ScalerState,
+    Trajectory,
+    estimate_bounds,
+    reference_at,
+    scale,
+    scaler_init,
+    scaler_step,
+)
+from ._timelaw import (
+    TimeLaw,
+    constant_speed,
+    double_s,
+    evaluate_time_law,
+    paper_time_law,
+    piecewise_polynomial,
+    stack_time_laws,
+)
+
+__version__ = "0.1.0"

@@ -1,0 +1,187 @@
+"""Bounds estimator: limits → bounds R±, S±, U± on u̇, ü, u⃛ (FORMULATION §2, (32)–(39)).
+
+Every limit is a *row* ``lo ≤ c·x + d ≤ hi`` on the scalar x = u̇, ü or u⃛ of its level.
+A row's admissible set is an interval (empty when c = 0 and d ∉ [lo, hi]); the bounds
+handed to the filter are the intersection over the rows of each level. Joint kinematic
+rows, user (path) rows, and — in :mod:`jaxscale._robot` — torque and torque-rate rows are
+all :class:`Rows` groups, tagged with a :class:`Kind` so the estimator can report which
+joint and which kind of limit binds each bound.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._filter import Bounds
+
+Array = jax.Array
+
+# "No limit" is represented by this finite value, so gradients through rows stay finite.
+BIG = 1e10
+
+
+class Kind(enum.IntEnum):
+    """Kind of limit that a row represents (reported as the binding kind)."""
+
+    NONE = -1
+    PATH = 0  # user limits on u̇, ü, u⃛ themselves (3.15)–(3.17)
+    VELOCITY = 1  # joint velocity (8), (34)
+    ACCELERATION = 2  # joint acceleration (9), (35)
+    JERK = 3  # joint jerk (10), (36)
+    TORQUE = 4  # generalised force (6), (24)
+    TORQUE_RATE = 5  # generalised-force derivative (7), (31)
+    TOOL = 6  # tool-frame rows (thesis ch. 3)
+
+
+class Rows(NamedTuple):
+    """A group of rows lo ≤ c·x + d ≤ hi, arrays of shape (..., m), all of one kind."""
+
+    kind: int
+    c: Array
+    d: Array
+    lo: Array
+    hi: Array
+
+
+class Interval(NamedTuple):
+    lo: Array
+    hi: Array
+    empty: Array  # lo > hi, or a c = 0 row whose d is outside its limits
+    kind_lo: Array
+    joint_lo: Array
+    kind_hi: Array
+    joint_hi: Array
+
+
+class Binding(NamedTuple):
+    """Which kind of limit (:class:`Kind`) and which joint (−1: none) binds each bound."""
+
+    kind: Array  # (..., 6) in the order of Bounds' fields
+    joint: Array  # (..., 6)
+
+
+class BoundsReport(NamedTuple):
+    bounds: Bounds
+    binding: Binding
+    empty: Array  # (..., 3): velocity, acceleration, jerk interval empty
+
+
+class Limit(NamedTuple):
+    """A (lo, hi) pair; broadcastable arrays, ±inf (or None) for no limit."""
+
+    lo: Array
+    hi: Array
+
+
+class JointLimits(NamedTuple):
+    """Joint limits, each a :class:`Limit` of shape (n_joints,) or None.
+
+    qd: velocity, qdd: acceleration, qddd: jerk, tau: generalised force,
+    taud: generalised-force rate.
+    """
+
+    qd: Limit | None = None
+    qdd: Limit | None = None
+    qddd: Limit | None = None
+    tau: Limit | None = None
+    taud: Limit | None = None
+
+
+class PathLimits(NamedTuple):
+    """User limits on u̇, ü, u⃛ themselves; u̇ ≥ 0 by default (no backward motion)."""
+
+    du: Limit = Limit(0.0, jnp.inf)
+    ddu: Limit = Limit(-jnp.inf, jnp.inf)
+    dddu: Limit = Limit(-jnp.inf, jnp.inf)
+
+
+def limit(lo, hi) -> Limit:
+    """Build a validated :class:`Limit` (raises on NaN or lo > hi)."""
+    lo_a, hi_a = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if np.any(np.isnan(lo_a)) or np.any(np.isnan(hi_a)):
+        raise ValueError("limit: lo/hi contain NaN")
+    if np.any(lo_a > hi_a):
+        raise ValueError(f"limit: lower limit above upper limit (lo={lo_a}, hi={hi_a})")
+    return Limit(jnp.asarray(lo_a), jnp.asarray(hi_a))
+
+
+def _finite(x, dtype):
+    return jnp.clip(jnp.asarray(x, dtype), -BIG, BIG)
+
+
+def row_interval(c, d, lo, hi):
+    """Admissible x of one row: (x_lo, x_hi, empty) (FORMULATION §2)."""
+    pos, neg = c > 0, c < 0
+    zero = ~(pos | neg)
+    cs = jnp.where(zero, 1.0, c)
+    a, b = (lo - d) / cs, (hi - d) / cs
+    x_lo = jnp.where(pos, a, jnp.where(neg, b, -BIG))
+    x_hi = jnp.where(pos, b, jnp.where(neg, a, BIG))
+    empty = zero & ((d < lo) | (d > hi))
+    return x_lo, x_hi, empty
+
+
+def intersect(groups: Sequence[Rows]) -> Interval:
+    """Intersection of the intervals of all rows of one level, with the binding rows."""
+    dtype = jnp.result_type(*[g.c for g in groups])
+    cols_lo, cols_hi, cols_empty, kinds, joints = [], [], [], [], []
+    for g in groups:
+        c = jnp.asarray(g.c, dtype)
+        d, lo, hi = (jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi))
+        x_lo, x_hi, empty = row_interval(c, d, lo, hi)
+        cols_lo.append(x_lo)
+        cols_hi.append(x_hi)
+        cols_empty.append(empty)
+        m = c.shape[-1]
+        kinds.append(np.full(m, int(g.kind)))
+        joints.append(np.arange(m) if g.kind != Kind.PATH else np.full(m, -1))
+    shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in cols_lo])
+    cat = lambda xs: jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in xs], -1)  # noqa: E731
+    x_lo, x_hi, empty = cat(cols_lo), cat(cols_hi), cat(cols_empty)
+    kinds, joints = np.concatenate(kinds), np.concatenate(joints)
+    i_lo, i_hi = jnp.argmax(x_lo, -1), jnp.argmin(x_hi, -1)
+    lo, hi = jnp.max(x_lo, -1), jnp.min(x_hi, -1)
+    return Interval(
+        lo, hi, (lo > hi) | jnp.any(empty, -1),
+        jnp.asarray(kinds)[i_lo], jnp.asarray(joints)[i_lo],
+        jnp.asarray(kinds)[i_hi], jnp.asarray(joints)[i_hi],
+    )
+
+
+def kinematic_rows(f1, f2, f3, du, ddu, limits: JointLimits, path_limits: PathLimits):
+    """Rows of joint velocity, acceleration, jerk and user limits (FORMULATION §2 table).
+
+    Returns three lists of :class:`Rows`: for x = u̇, x = ü, x = u⃛.
+    """
+    one = jnp.ones(f1.shape[:-1] + (1,), f1.dtype)
+    zero = jnp.zeros_like(one)
+    pl = path_limits
+
+    def path_row(lim):
+        return Rows(Kind.PATH, one, zero, jnp.asarray(lim.lo)[..., None], jnp.asarray(lim.hi)[..., None])
+
+    vel, acc, jerk = [path_row(pl.du)], [path_row(pl.ddu)], [path_row(pl.dddu)]
+    du_, ddu_ = du[..., None], ddu[..., None]
+    if limits.qd is not None:
+        vel.append(Rows(Kind.VELOCITY, f1, jnp.zeros_like(f1), limits.qd.lo, limits.qd.hi))
+    if limits.qdd is not None:
+        acc.append(Rows(Kind.ACCELERATION, f1, f2 * du_**2, limits.qdd.lo, limits.qdd.hi))
+    if limits.qddd is not None:
+        d = f3 * du_**3 + 3.0 * f2 * du_ * ddu_
+        jerk.append(Rows(Kind.JERK, f1, d, limits.qddd.lo, limits.qddd.hi))
+    return vel, acc, jerk
+
+
+def estimate(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
+    """Bounds (37)–(39) from the rows of each level, with binding rows and empty flags."""
+    iv, ia, ij = intersect(vel), intersect(acc), intersect(jerk)
+    bounds = Bounds(iv.lo, iv.hi, ia.lo, ia.hi, ij.lo, ij.hi)
+    kind = jnp.stack([iv.kind_lo, iv.kind_hi, ia.kind_lo, ia.kind_hi, ij.kind_lo, ij.kind_hi], -1)
+    joint = jnp.stack([iv.joint_lo, iv.joint_hi, ia.joint_lo, ia.joint_hi, ij.joint_lo, ij.joint_hi], -1)
+    empty = jnp.stack([iv.empty, ia.empty, ij.empty], -1)
+    return BoundsReport(bounds, Binding(kind, joint), empty)

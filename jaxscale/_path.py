@@ -1,0 +1,162 @@
+"""Path generator: geometric paths q_d = f(u) and their u-derivatives (FORMULATION §1).
+
+A :class:`Path` is a pytree: its parameters (and end ``u_end``) are leaves, the function
+``fn(u, params)`` is static. A batch of paths of one kind is one ``Path`` whose leaves carry
+a leading batch axis, so ``jax.vmap`` maps over it. f', f'', f''' come from nested
+forward-mode autodiff of ``fn``; no finite differences.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+Array = jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Path:
+    """A path q = fn(u, params) for u in [0, u_end]."""
+
+    fn: Callable[[Array, Any], Array]
+    params: Any
+    u_end: Array | float
+
+    def __call__(self, u) -> Array:
+        return self.fn(u, self.params)
+
+    def derivatives(self, u) -> PathDerivatives:
+        """f, f', f'', f''' at u (each of shape (n_joints,))."""
+        return path_derivatives(self, u)
+
+
+jax.tree_util.register_dataclass(Path, data_fields=["params", "u_end"], meta_fields=["fn"])
+
+
+class PathDerivatives(NamedTuple):
+    f: Array
+    f1: Array
+    f2: Array
+    f3: Array
+
+
+def path_derivatives(path: Path, u) -> PathDerivatives:
+    """f(u), f'(u), f''(u), f'''(u) by three nested ``jax.jvp`` (FORMULATION §1)."""
+    u = jnp.asarray(u)
+    one = jnp.ones_like(u)
+
+    def g(x):
+        return path.fn(x, path.params)
+
+    def d1(x):
+        return jax.jvp(g, (x,), (one,))
+
+    def d2(x):
+        return jax.jvp(d1, (x,), (one,))
+
+    ((f, f1), (_, f2)), (_, (_, f3)) = jax.jvp(d2, (u,), (one,))
+    return PathDerivatives(f, f1, f2, f3)
+
+
+# --------------------------------------------------------------------------------------
+# Cubic spline through waypoints (C², piecewise-constant f''')
+
+
+def _spline_fn(u, params):
+    w, m = params["waypoints"], params["second"]
+    n_seg = w.shape[0] - 1
+    h = 1.0 / n_seg
+    x = u * n_seg
+    i = jnp.clip(jnp.floor(x), 0, n_seg - 1).astype(jnp.int32)
+    t = x - i
+    s = 1.0 - t
+    wi, wj, mi, mj = w[i], w[i + 1], m[i], m[i + 1]
+    return wi * s + wj * t + h * h / 6.0 * (mi * (s**3 - s) + mj * (t**3 - t))
+
+
+def spline_path(waypoints) -> Path:
+    """Natural cubic spline through waypoints equally spaced in u ∈ [0, 1].
+
+    ``waypoints`` has shape (N + 1, n_joints), N ≥ 1. The spline is C² with f'' = 0 at the
+    ends; f''' is piecewise constant (it jumps at the knots). The coefficients are computed
+    with ``jnp`` so that the spline is differentiable in its waypoints; splines with the
+    same number of waypoints stack into a batch.
+    """
+    w = jnp.asarray(waypoints)
+    if w.ndim != 2 or w.shape[0] < 2:
+        raise ValueError(f"waypoints: expected shape (N+1 >= 2, n_joints), got {w.shape}")
+    if not bool(jnp.all(jnp.isfinite(w))):
+        raise ValueError("waypoints: contains NaN or inf")
+    n_seg = w.shape[0] - 1
+    h = 1.0 / n_seg
+    if n_seg == 1:
+        m = jnp.zeros_like(w)
+    else:
+        k = n_seg - 1
+        a = 4.0 * np.eye(k) + np.eye(k, k=1) + np.eye(k, k=-1)
+        rhs = 6.0 / h**2 * (w[2:] - 2.0 * w[1:-1] + w[:-2])
+        inner = jnp.linalg.solve(jnp.asarray(a, w.dtype), rhs)
+        zero = jnp.zeros((1, w.shape[1]), w.dtype)
+        m = jnp.concatenate([zero, inner, zero])
+    return Path(_spline_fn, {"waypoints": w, "second": m}, jnp.asarray(1.0, w.dtype))
+
+
+# --------------------------------------------------------------------------------------
+# Built-in paths
+
+
+def _ellipse_fn(u, params):
+    a, b = params["a"], params["b"]
+    c, s = jnp.cos(u), jnp.sin(u)
+    # Continuous angle of (a cos u, b sin u): u + arg((a cos u + i b sin u) e^{-iu}).
+    theta = u + jnp.arctan2((b - a) * s * c, a * c * c + b * s * s)
+    radius = jnp.sqrt((a * c) ** 2 + (b * s) ** 2)
+    return jnp.stack([theta, radius], axis=-1)
+
+
+def rp_ellipse(a: float = 0.4, b: float = 0.8) -> Path:
+    """The paper's path (41) for the RP robot: the tool traces (a cos u, b sin u), u ∈ [0, 2π].
+
+    q = [θ₁, d₂] = [atan2(b sin u, a cos u) (unwrapped), √(a² cos² u + b² sin² u)].
+    """
+    return Path(_ellipse_fn, {"a": jnp.asarray(a), "b": jnp.asarray(b)}, jnp.asarray(2 * math.pi))
+
+
+def _thesis2_fn(u, params):
+    t0, a, b = params["theta0"], params["a"], params["b"]
+    w = 2.0 * jnp.pi * u
+    return t0 + jnp.stack([a * jnp.cos(w) + b * jnp.cos(3 * w), a * jnp.sin(w) + b * jnp.sin(3 * w)], -1)
+
+
+def _thesis3_fn(u, params):
+    t0, a = params["theta0"], params["a"]
+    w = 2.0 * jnp.pi * u
+    return t0 + jnp.stack([a * jnp.cos(w), a * jnp.sin(2 * w)], -1)
+
+
+def thesis_path2(a_deg: float = 25.0, b_deg: float = 1.0) -> Path:
+    """Thesis Path 2 (FORMULATION §8), radians, u ∈ [0, 1]."""
+    d = math.pi / 180.0
+    params = {"theta0": jnp.asarray([8.0 * d, 3.0 * d]), "a": jnp.asarray(a_deg * d), "b": jnp.asarray(b_deg * d)}
+    return Path(_thesis2_fn, params, jnp.asarray(1.0))
+
+
+def thesis_path3(a_deg: float = 20.0) -> Path:
+    """Thesis Path 3 (FORMULATION §8), radians, u ∈ [0, 1]."""
+    d = math.pi / 180.0
+    params = {"theta0": jnp.asarray([8.0 * d, 3.0 * d]), "a": jnp.asarray(a_deg * d)}
+    return Path(_thesis3_fn, params, jnp.asarray(1.0))
+
+
+def stack_paths(paths) -> Path:
+    """Stack paths of the same kind (same ``fn`` and leaf shapes) into one batched Path."""
+    paths = list(paths)
+    fns = {p.fn for p in paths}
+    if len(fns) != 1:
+        raise ValueError("paths: all paths must share the same fn to be stacked")
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *paths)

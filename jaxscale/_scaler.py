@@ -1,0 +1,244 @@
+"""The online scaler: bounds estimator → filter → path generator, one control step.
+
+``scaler_step`` is the whole online algorithm for one sample; ``scale`` is a
+``lax.scan`` of it over a horizon, so both uses share one code path. Everything is a pure
+function of pytrees: ``jit``, ``vmap`` (over paths, limits, time laws) and ``grad`` apply.
+
+Sample convention: the output of the step at t_k holds the state (u_k, u̇_k, ü_k) the step
+started from, the jerk u⃛_k it applied over [t_k, t_k + T), the set-point q_d(t_k) with its
+derivatives (q⃛_d uses u⃛_k), and the bounds computed at t_k. Limits are met sample by
+sample in this convention: R±, S±, U± at t_k bound u̇_{k+1}, ü_{k+1} and u⃛_k.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from . import _bounds
+from ._bounds import BoundsReport, JointLimits, PathLimits
+from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
+from ._path import Path, path_derivatives
+from ._timelaw import TimeLaw, evaluate_time_law
+
+Array = jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Scaler:
+    """Configuration of the online scaler (a pytree: arrays are leaves, ints are static).
+
+    path: the geometric path q_d = f(u).
+    limits: joint limits (velocity, acceleration, jerk, torque, torque rate).
+    path_limits: user limits on u̇, ü, u⃛.
+    dt: control period T.
+    psi: global factor ψ ∈ (0, 1] on the joint and path velocity limits (thesis ch. 2).
+    robot: dynamics model for the torque rows (``None``: kinematic rows only).
+    predictive: evaluate the velocity and acceleration rows at the predicted next state
+      (u_{k+1}, u̇_{k+1}), the state these bounds actually constrain, instead of at the
+      current one (the paper's choice). Removes the O(T) lag between bound and limit.
+    lookahead_points: number of preview points of the velocity look-ahead (0: off).
+    lookahead_horizon: preview length in seconds at the current speed u̇.
+    lookahead_safety: factor ∈ (0, 1] on the braking capability the look-ahead assumes.
+    """
+
+    path: Path
+    limits: JointLimits = JointLimits()
+    path_limits: PathLimits = PathLimits()
+    dt: Array | float = 1e-3
+    psi: Array | float = 1.0
+    robot: Any = None
+    predictive: bool = True
+    lookahead_points: int = 0
+    lookahead_horizon: Array | float = 0.5
+    lookahead_safety: Array | float = 0.8
+
+
+jax.tree_util.register_dataclass(
+    Scaler,
+    data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
+                 "lookahead_safety"],
+    meta_fields=["predictive", "lookahead_points"],
+)
+
+
+class ScalerState(NamedTuple):
+    t: Array
+    filter: FilterState
+
+
+class Sample(NamedTuple):
+    """One sample of the scaled trajectory (see the module's sample convention)."""
+
+    t: Array
+    u: Array
+    du: Array
+    ddu: Array
+    dddu: Array
+    q: Array
+    dq: Array
+    ddq: Array
+    dddq: Array
+    reference: Reference
+    bounds: Bounds
+    binding: _bounds.Binding
+    empty: Array  # (3,) empty velocity / acceleration / jerk interval at this sample
+    done: Array  # u has reached the end of the path
+    extra: Any  # rows' extras: torque and torque rate when a robot is given
+
+
+def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerState:
+    """Scaler state at time t0 with the filter at (u0, u̇0, ü0)."""
+    fs = filter_init(u0, du0, ddu0)
+    return ScalerState(jnp.asarray(t0, fs.u.dtype), fs)
+
+
+def _scaled(lim: _bounds.Limit | None, psi) -> _bounds.Limit | None:
+    if lim is None:
+        return None
+    return _bounds.Limit(jnp.asarray(lim.lo) * psi, jnp.asarray(lim.hi) * psi)
+
+
+def _levels(scaler: Scaler, d, du, ddu, measurement):
+    """Rows of the three levels at path derivatives d and state (u̇, ü)."""
+    limits = scaler.limits._replace(qd=_scaled(scaler.limits.qd, scaler.psi))
+    pl = scaler.path_limits._replace(du=_scaled(scaler.path_limits.du, scaler.psi))
+    vel, acc, jerk = _bounds.kinematic_rows(d.f1, d.f2, d.f3, du, ddu, limits, pl)
+    extra = None
+    if scaler.robot is not None:
+        rows_acc, rows_jerk, extra = scaler.robot.rows(d, du, ddu, limits, measurement)
+        acc, jerk = acc + rows_acc, jerk + rows_jerk
+    return vel, acc, jerk, extra
+
+
+def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
+    """Bounds estimator at the state (u, u̇, ü): (BoundsReport, PathDerivatives, extras).
+
+    Velocity and acceleration rows are taken at the predicted next state when
+    ``scaler.predictive`` (and no measurement is given); jerk rows always at the current
+    state, where the jerk is applied.
+    """
+    d = path_derivatives(scaler.path, u)
+    vel, acc, jerk, extra = _levels(scaler, d, du, ddu, measurement)
+    if scaler.predictive and measurement is None:
+        T = scaler.dt
+        dn = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
+        vel, acc, _, extra_n = _levels(scaler, dn, du + T * ddu, ddu, None)
+        extra = extra if extra is None else extra._replace(tau=extra_n.tau)
+    report = _bounds.estimate(vel, acc, jerk)
+    if scaler.lookahead_points > 0:
+        report = _lookahead(scaler, u, du, report)
+    return report, d, extra
+
+
+def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
+    """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
+
+    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N.
+    With a braking deceleration A and jerk J (the smallest authority −S⁻, −U⁻ found now
+    and at the preview points at speed w_i, times ``lookahead_safety``), the distance to
+    brake from v to w with an S-curve is at most (v + w)/2·((v − w)/A + A/J); R⁺ is
+    lowered to the largest v that brakes to every w_i within u_i − u.
+    """
+    n = scaler.lookahead_points
+    b = report.bounds
+    u_end = jnp.asarray(scaler.path.u_end, u.dtype)
+    frac = jnp.arange(1, n + 1, dtype=u.dtype) / n
+    delta = jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
+    ui = jnp.minimum(u + delta, u_end)
+    delta = ui - u
+
+    def bounds_at(ui_):
+        d = path_derivatives(scaler.path, ui_)
+        vel, _, _, _ = _levels(scaler, d, du, jnp.zeros_like(du), None)
+        w = _bounds.intersect(vel).hi
+        _, acc, jerk, _ = _levels(scaler, d, w, jnp.zeros_like(du), None)
+        return w, _bounds.intersect(acc).lo, _bounds.intersect(jerk).lo
+
+    w, s_lo, u_lo = jax.vmap(bounds_at)(ui)
+    tiny = jnp.asarray(1e-6, u.dtype)
+    A = scaler.lookahead_safety * jnp.minimum(-b.ddu_min, jnp.min(-s_lo))
+    J = scaler.lookahead_safety * jnp.minimum(-b.dddu_min, jnp.min(-u_lo))
+    A, J = jnp.maximum(A, tiny), jnp.maximum(J, tiny)
+    c = A * A / J
+    w = jnp.maximum(w, 0.0)
+    v = 0.5 * (-c + jnp.sqrt(jnp.maximum(c * c + 4.0 * (w * w - c * w + 2.0 * A * delta), 0.0)))
+    r_hi = jnp.minimum(b.du_max, jnp.min(jnp.maximum(v, w)))
+    return report._replace(bounds=b._replace(du_max=r_hi))
+
+
+def reference_at(time_law: TimeLaw, t, u_end) -> Reference:
+    """Reference sample of the time law, saturated at the path end u_end."""
+    r = evaluate_time_law(time_law, t)
+    past = r.u >= u_end
+    zero = jnp.zeros_like(r.u)
+    return Reference(
+        jnp.where(past, u_end, r.u),
+        jnp.where(past, zero, r.du),
+        jnp.where(past, zero, r.ddu),
+        jnp.where(past, zero, r.dddu),
+    )
+
+
+def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measurement=None):
+    """One online scaling step: bounds at the current state, filter, path generator.
+
+    Returns (next state, :class:`Sample` at the current time).
+    """
+    fs = state.filter
+    report: BoundsReport
+    report, d, extra = estimate_bounds(scaler, fs.u, fs.du, fs.ddu, measurement)
+    nxt = filter_step(fs, reference, report.bounds, scaler.dt)
+    j = nxt.dddu
+    u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
+    du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
+    tol = 1e-9 if fs.u.dtype == jnp.float64 else 1e-5
+    sample = Sample(
+        t=state.t,
+        u=fs.u,
+        du=fs.du,
+        ddu=fs.ddu,
+        dddu=j,
+        q=d.f,
+        dq=d.f1 * du_,
+        ddq=d.f2 * du_**2 + d.f1 * ddu_,
+        dddq=d.f3 * du_**3 + 3.0 * d.f2 * du_ * ddu_ + d.f1 * j_,
+        reference=reference,
+        bounds=report.bounds,
+        binding=report.binding,
+        empty=report.empty,
+        done=fs.u >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end)),
+        extra=extra,
+    )
+    return ScalerState(state.t + scaler.dt, nxt), sample
+
+
+class Trajectory(NamedTuple):
+    """A scaled trajectory: :class:`Sample` fields stacked along time, plus summaries."""
+
+    samples: Sample
+    traversal_time: Array  # first t at which u reached u_end (inf if never)
+    any_empty: Array  # some bound interval was empty somewhere
+
+
+def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:
+    """Scale ``time_law`` along ``scaler.path`` for ``n_steps`` control periods.
+
+    A ``lax.scan`` of :func:`scaler_step`; the reference is the time law saturated at the
+    path end. Jit with ``n_steps`` static: ``jax.jit(scale, static_argnums=2)``.
+    """
+    dtype = jnp.result_type(u0, float)
+    state = scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0)
+    u_end = scaler.path.u_end
+
+    def body(st, _):
+        ref = reference_at(time_law, st.t, u_end)
+        return scaler_step(scaler, st, ref)
+
+    _, samples = lax.scan(body, state, None, length=n_steps)
+    t_done = jnp.where(samples.done, samples.t, jnp.inf)
+    return Trajectory(samples, jnp.min(t_done, axis=0), jnp.any(samples.empty))

@@ -1,0 +1,43 @@
+"""Shared, compiled-once helpers for the tests."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxscale as js
+
+
+@functools.partial(jax.jit, static_argnames=())
+def run_filter(state, refs, bounds, dt):
+    """Scan filter_step over per-step references and bounds (leading time axis)."""
+
+    def body(s, x):
+        r, b = x
+        s2 = js.filter_step(s, r, b, dt)
+        return s2, s2
+
+    _, out = jax.lax.scan(body, state, (refs, bounds))
+    return out
+
+
+def const_bounds(n, v=(-1.0, 1.0), a=(-5.0, 5.0), j=(-50.0, 50.0)):
+    f = lambda x: jnp.full((n,), x, jnp.float64)  # noqa: E731
+    return js.Bounds(f(v[0]), f(v[1]), f(a[0]), f(a[1]), f(j[0]), f(j[1]))
+
+
+def step_ref(n, target):
+    z = jnp.zeros((n,))
+    return js.Reference(jnp.full((n,), target), z, z, z)
+
+
+def settle_index(out, target, tol=1e-9):
+    """Number of steps after which u == target, u̇ == 0, ü == 0 (within tol) for good.
+
+    ``out[i]`` is the state after i + 1 steps.
+    """
+    u, du, ddu = (np.asarray(x) for x in (out.u, out.du, out.ddu))
+    ok = (np.abs(u - target) <= tol * max(1.0, abs(target))) & (np.abs(du) <= 1e-7) & (np.abs(ddu) <= 1e-6)
+    bad = np.nonzero(~ok)[0]
+    return 0 if bad.size == 0 else int(bad[-1]) + 2
