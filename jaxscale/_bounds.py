@@ -11,7 +11,8 @@ joint and which kind of limit binds each bound.
 from __future__ import annotations
 
 import enum
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp

@@ -100,7 +100,9 @@ def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerStat
 def _scaled(lim: _bounds.Limit | None, psi) -> _bounds.Limit | None:
     if lim is None:
         return None
-    return _bounds.Limit(jnp.asarray(lim.lo) * psi, jnp.asarray(lim.hi) * psi)
+    # clip first: inf·ψ would give an infinite derivative (and NaN gradients) in ψ
+    big = _bounds.BIG
+    return _bounds.Limit(jnp.clip(lim.lo, -big, big) * psi, jnp.clip(lim.hi, -big, big) * psi)
 
 
 def _levels(scaler: Scaler, d, du, ddu, measurement):
@@ -135,14 +137,39 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     return report, d, extra
 
 
+def _brake_distance(v, w, A, J):
+    """Distance of the minimum-time jerk-limited velocity change v → w ≤ v, a = 0 at ends."""
+    x = jnp.maximum(v - w, 0.0)
+    plateau = x >= A * A / J
+    t = jnp.where(plateau, x / A + A / J, 2.0 * jnp.sqrt(jnp.where(plateau, 0.0, x) / J))
+    return 0.5 * (v + w) * t
+
+
+def _max_speed_to_brake(w, delta, A, J, iters: int = 30):
+    """Largest v with _brake_distance(v, w) ≤ delta (bisection; the distance is monotone)."""
+    hi = w + jnp.sqrt(2.0 * A * delta) + 2.0 * jnp.cbrt(J * delta * delta) + A * A / J
+    lo = w
+
+    def body(_, c):
+        l, h = c
+        m = 0.5 * (l + h)
+        ok = _brake_distance(m, w, A, J) <= delta
+        return jnp.where(ok, m, l), jnp.where(ok, h, m)
+
+    lo, _ = lax.fori_loop(0, iters, body, (lo, hi))
+    return lo
+
+
 def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
     """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
 
-    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N.
+    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N
+    (w = 0 at the path end u_end, where the motion must stop).
     With a braking deceleration A and jerk J (the smallest authority −S⁻, −U⁻ found now
     and at the preview points at speed w_i, times ``lookahead_safety``), the distance to
-    brake from v to w with an S-curve is at most (v + w)/2·((v − w)/A + A/J); R⁺ is
-    lowered to the largest v that brakes to every w_i within u_i − u.
+    brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
+    the symmetric jerk-limited velocity change; R⁺ is lowered to the largest v that brakes
+    to every w_i within u_i − u.
     """
     n = scaler.lookahead_points
     b = report.bounds
@@ -160,14 +187,14 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
         return w, _bounds.intersect(acc).lo, _bounds.intersect(jerk).lo
 
     w, s_lo, u_lo = jax.vmap(bounds_at)(ui)
+    w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
     tiny = jnp.asarray(1e-6, u.dtype)
     A = scaler.lookahead_safety * jnp.minimum(-b.ddu_min, jnp.min(-s_lo))
     J = scaler.lookahead_safety * jnp.minimum(-b.dddu_min, jnp.min(-u_lo))
     A, J = jnp.maximum(A, tiny), jnp.maximum(J, tiny)
-    c = A * A / J
     w = jnp.maximum(w, 0.0)
-    v = 0.5 * (-c + jnp.sqrt(jnp.maximum(c * c + 4.0 * (w * w - c * w + 2.0 * A * delta), 0.0)))
-    r_hi = jnp.minimum(b.du_max, jnp.min(jnp.maximum(v, w)))
+    v = _max_speed_to_brake(w, delta, A, J)
+    r_hi = jnp.minimum(b.du_max, jnp.min(v))
     return report._replace(bounds=b._replace(du_max=r_hi))
 
 
@@ -192,7 +219,10 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     fs = state.filter
     report: BoundsReport
     report, d, extra = estimate_bounds(scaler, fs.u, fs.du, fs.ddu, measurement)
-    nxt = filter_step(fs, reference, report.bounds, scaler.dt)
+    # The filter state's dtype is the scaler's working precision.
+    cast = lambda tree: jax.tree.map(lambda x: jnp.asarray(x, fs.u.dtype), tree)  # noqa: E731
+    reference = cast(reference)
+    nxt = filter_step(fs, reference, cast(report.bounds), jnp.asarray(scaler.dt, fs.u.dtype))
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
@@ -214,7 +244,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         done=fs.u >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end)),
         extra=extra,
     )
-    return ScalerState(state.t + scaler.dt, nxt), sample
+    return ScalerState(state.t + jnp.asarray(scaler.dt, state.t.dtype), nxt), sample
 
 
 class Trajectory(NamedTuple):
