@@ -28,10 +28,12 @@ from ._path import (
     thesis_path2,
     thesis_path3,
 )
+from ._robot import BUILTIN_MODELS, Measurement, Robot, TorqueTerms, load_robot, mj_model, model_path
 from ._scaler import (
     Sample,
     Scaler,
     ScalerState,
+    Torques,
     Trajectory,
     estimate_bounds,
     reference_at,

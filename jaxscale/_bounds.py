@@ -37,6 +37,7 @@ class Kind(enum.IntEnum):
     TORQUE = 4  # generalised force (6), (24)
     TORQUE_RATE = 5  # generalised-force derivative (7), (31)
     TOOL = 6  # tool-frame rows (thesis ch. 3)
+    LOOKAHEAD = 7  # R⁺ lowered by the velocity look-ahead (braking to a bound ahead)
 
 
 class Rows(NamedTuple):

@@ -88,7 +88,7 @@ class Sample(NamedTuple):
     binding: _bounds.Binding
     empty: Array  # (3,) empty velocity / acceleration / jerk interval at this sample
     done: Array  # u has reached the end of the path
-    extra: Any  # rows' extras: torque and torque rate when a robot is given
+    extra: Any  # Torques (τ, τ̇ of the model) when a robot with torque limits is given
 
 
 def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerState:
@@ -129,8 +129,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     if scaler.predictive and measurement is None:
         T = scaler.dt
         dn = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
-        vel, acc, _, extra_n = _levels(scaler, dn, du + T * ddu, ddu, None)
-        extra = extra if extra is None else extra._replace(tau=extra_n.tau)
+        vel, acc, _, _ = _levels(scaler, dn, du + T * ddu, ddu, None)
     report = _bounds.estimate(vel, acc, jerk)
     if scaler.lookahead_points > 0:
         report = _lookahead(scaler, u, du, report)
@@ -194,8 +193,13 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
     A, J = jnp.maximum(A, tiny), jnp.maximum(J, tiny)
     w = jnp.maximum(w, 0.0)
     v = _max_speed_to_brake(w, delta, A, J)
-    r_hi = jnp.minimum(b.du_max, jnp.min(v))
-    return report._replace(bounds=b._replace(du_max=r_hi))
+    v_min = jnp.min(v)
+    lowered = v_min < b.du_max
+    kind = report.binding.kind.at[..., 1].set(jnp.where(lowered, int(_bounds.Kind.LOOKAHEAD),
+                                                        report.binding.kind[..., 1]))
+    joint = report.binding.joint.at[..., 1].set(jnp.where(lowered, -1, report.binding.joint[..., 1]))
+    return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v_min)),
+                           binding=_bounds.Binding(kind, joint))
 
 
 def reference_at(time_law: TimeLaw, t, u_end) -> Reference:
@@ -242,9 +246,16 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         binding=report.binding,
         empty=report.empty,
         done=fs.u >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end)),
-        extra=extra,
+        extra=None if extra is None else Torques(extra.a1 * ddu_ + extra.a2, extra.a1 * j_ + extra.b2),
     )
     return ScalerState(state.t + jnp.asarray(scaler.dt, state.t.dtype), nxt), sample
+
+
+class Torques(NamedTuple):
+    """Generalised force τ and its rate τ̇ at a sample (robot given, torque rows active)."""
+
+    tau: Array
+    dtau: Array
 
 
 class Trajectory(NamedTuple):

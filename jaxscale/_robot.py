@@ -1,0 +1,158 @@
+"""Robot models: MJCF → MuJoCo MJX inverse dynamics, torque and torque-rate rows (§3).
+
+Inverse dynamics ID(q, q̇, q̈) = Ĥ(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) + v̂(q̇) is ``mjx.inverse``
+(rigid body, gravity, joint damping = viscous friction V₁) plus an explicit smooth Coulomb
+term V₂·tanh(q̇/ε). MuJoCo's ``frictionloss`` (V₂ in the MJCF) is read and zeroed in the
+MJX model: through the constraint solver it would make τ jump by 2V₂ at every velocity
+reversal, so τ̇ would be unbounded there and gradients undefined. ε is stated per robot
+(default 0.05 rad/s or m/s).
+
+The torque rate τ̇ is one ``jax.jvp`` of ID along (q̇, q̈, q⃛) — no finite differences, no
+hand-written extended Newton–Euler. The robot is a pytree: its MJX model's arrays (masses,
+inertias, damping) and the Coulomb coefficients are leaves, so perturbed models batch with
+``vmap`` without recompiling.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from . import _bounds
+from ._bounds import Kind, Rows
+
+Array = jax.Array
+_MODELS = pathlib.Path(__file__).parent / "models"
+BUILTIN_MODELS = {"rp": "rp.xml"}
+
+
+def model_path(name: str) -> pathlib.Path:
+    """Path of a built-in model's MJCF file (``jaxscale model NAME``)."""
+    if name not in BUILTIN_MODELS:
+        raise ValueError(f"model: unknown built-in model {name!r}; known: {sorted(BUILTIN_MODELS)}")
+    return _MODELS / BUILTIN_MODELS[name]
+
+
+class TorqueTerms(NamedTuple):
+    """τ = a1·ü + a2 and τ̇ = b1·u⃛ + b2 with b1 = a1 ((22)–(31))."""
+
+    a1: Array
+    a2: Array
+    b2: Array
+
+
+class Measurement(NamedTuple):
+    """Controller mode: measured q, q̇, estimated q̈, and the IDC gains (FORMULATION §3)."""
+
+    q: Array
+    dq: Array
+    ddq: Array
+    kp: Array
+    kv: Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A fixed-base robot for the bounds estimator (a pytree)."""
+
+    model: mjx.Model
+    coulomb: Array  # V₂ per dof
+    eps: Array  # smoothing velocity of the Coulomb term
+    n_dof: int
+
+    def inverse_dynamics(self, q, dq, ddq) -> Array:
+        """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
+        d = mjx.make_data(self.model)
+        d = d.replace(qpos=q, qvel=dq, qacc=ddq)
+        d = mjx.inverse(self.model, d)
+        return d.qfrc_inverse + self.coulomb * jnp.tanh(dq / self.eps)
+
+    def torque_rate(self, q, dq, ddq, dddq) -> tuple[Array, Array]:
+        """(τ, τ̇) with τ̇ = d/dt ID along (q̇, q̈, q⃛), by one ``jax.jvp``."""
+        return jax.jvp(self.inverse_dynamics, (q, dq, ddq), (dq, ddq, dddq))
+
+    def terms(self, d, du, ddu, measurement: Measurement | None = None) -> TorqueTerms:
+        """a1, a2, b2 at path derivatives d and (u̇, ü) (model-based or controller mode)."""
+        du_ = du[..., None]
+        ddu_ = ddu[..., None]
+        qdd0 = d.f2 * du_**2
+        qddd0 = d.f3 * du_**3 + 3.0 * d.f2 * du_ * ddu_
+        qdd_d = qdd0 + d.f1 * ddu_
+        if measurement is None:  # robot on the path: q = q_d, q̇ = q̇_d, q̈ = q̈_d, e = 0
+            q, dq, ddq = d.f, d.f1 * du_, qdd_d
+            fb_a = fb_b = 0.0
+        else:
+            m = measurement
+            q, dq, ddq = m.q, m.dq, m.ddq
+            e, de, dde = d.f - q, d.f1 * du_ - dq, qdd_d - ddq
+            fb_a = m.kp * e + m.kv * de
+            fb_b = m.kp * de + m.kv * dde
+        a2, a1 = jax.jvp(lambda a: self.inverse_dynamics(q, dq, a), (qdd0,), (d.f1,))
+        _, b2 = jax.jvp(self.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
+        return TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
+
+    def rows(self, d, du, ddu, limits: _bounds.JointLimits, measurement=None):
+        """Torque rows (ü level) and torque-rate rows (u⃛ level), with their terms."""
+        acc, jerk = [], []
+        if limits.tau is None and limits.taud is None:
+            return acc, jerk, None
+        t = self.terms(d, du, ddu, measurement)
+        if limits.tau is not None:
+            acc.append(Rows(Kind.TORQUE, t.a1, t.a2, limits.tau.lo, limits.tau.hi))
+        if limits.taud is not None:
+            jerk.append(Rows(Kind.TORQUE_RATE, t.a1, t.b2, limits.taud.lo, limits.taud.hi))
+        return acc, jerk, t
+
+
+jax.tree_util.register_dataclass(Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof"])
+
+
+def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05) -> Robot:
+    """Load a fixed-base robot from an MJCF file, a built-in name ("rp") or an XML string.
+
+    Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
+    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε).
+    """
+    src = str(mjcf)
+    try:
+        if src in BUILTIN_MODELS:
+            m = mujoco.MjModel.from_xml_path(str(model_path(src)))
+        elif src.lstrip().startswith("<"):
+            m = mujoco.MjModel.from_xml_string(src)
+        else:
+            if not pathlib.Path(src).is_file():
+                raise ValueError(f"robot: no such MJCF file or built-in model: {src!r}")
+            m = mujoco.MjModel.from_xml_path(src)
+    except ValueError as err:
+        if str(err).startswith("robot:"):
+            raise
+        raise ValueError(f"robot: the MJCF does not parse: {err}") from err
+    ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    bad = [int(t) for t in m.jnt_type if int(t) not in ok_types]
+    if bad:
+        raise ValueError("robot: only hinge and slide joints are supported (fixed-base serial arms)")
+    if not eps > 0:
+        raise ValueError(f"eps: must be > 0, got {eps}")
+    coulomb = np.array(m.dof_frictionloss)
+    m.dof_frictionloss[:] = 0.0
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+    model = mjx.put_model(m, impl="jax")
+    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv))
+
+
+def mj_model(robot_src: str | pathlib.Path) -> mujoco.MjModel:
+    """The C-API model matching :func:`load_robot` (frictionloss zeroed, same flags)."""
+    src = str(robot_src)
+    m = mujoco.MjModel.from_xml_path(str(model_path(src)) if src in BUILTIN_MODELS else src)
+    m.dof_frictionloss[:] = 0.0
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+    return m
