@@ -1,4 +1,4 @@
-"""Command line: ``jaxscale demo``."""
+"""Command line: ``jaxscale demo``, ``jaxscale scale PROBLEM.json -o OUT.npz``, ``jaxscale model NAME``."""
 
 from __future__ import annotations
 
@@ -27,12 +27,42 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scale(args: argparse.Namespace) -> int:
+    _setup_jax()
+    from ._problem import ProblemError, run_file
+
+    try:
+        summary = run_file(args.problem, args.output)
+    except ProblemError as err:
+        print(f"jaxscale scale: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.output}: {summary}")
+    return 0
+
+
+def _model(args: argparse.Namespace) -> int:
+    from ._robot import BUILTIN_MODELS, model_path
+
+    if args.name not in BUILTIN_MODELS:
+        print(f"jaxscale model: error: unknown model {args.name!r}; known: {sorted(BUILTIN_MODELS)}", file=sys.stderr)
+        return 2
+    print(model_path(args.name))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="jaxscale", description="Online trajectory scaling in JAX.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("demo", help="scale the paper's RP problem and write a report with figures")
     p.add_argument("--out", default="docs/demo", help="output folder (default: docs/demo)")
     p.set_defaults(func=_demo)
+    p = sub.add_parser("scale", help="run one scaling problem described in a JSON file")
+    p.add_argument("problem")
+    p.add_argument("-o", "--output", required=True, help="output .npz")
+    p.set_defaults(func=_scale)
+    p = sub.add_parser("model", help="print the path of a built-in model's MJCF file")
+    p.add_argument("name")
+    p.set_defaults(func=_model)
     args = parser.parse_args(argv)
     return args.func(args)
 

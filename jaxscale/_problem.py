@@ -1,0 +1,150 @@
+"""Scaling problems described in JSON (``jaxscale scale PROBLEM.json -o OUT.npz``).
+
+Format (docs/problem_format.md)::
+
+    {"robot": "rp" | "path/to/model.xml",          (optional: kinematic rows only)
+     "path": {"kind": "spline", "waypoints": [[...], ...]}
+           | {"kind": "rp_ellipse", "a": 0.4, "b": 0.8} | {"kind": "thesis2"} | {"kind": "thesis3"},
+     "time_law": {"kind": "constant_speed", "speed": 0.5} | {"kind": "paper"}
+               | {"kind": "double_s", "distance": 1, "v_max": 1, "a_max": 5, "j_max": 50},
+     "limits": {"qd": [[lo, ...], [hi, ...]], "qdd": ..., "qddd": ..., "tau": ..., "taud": ...},
+     "dt": 0.001, "duration": 8.0, "lookahead_points": 16}
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+from typing import Any
+
+import numpy as np
+
+TOP_KEYS = {"robot", "path", "time_law", "limits", "dt", "duration", "lookahead_points"}
+LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
+
+
+class ProblemError(ValueError):
+    """An error in a problem file; the message names the offending key."""
+
+
+def _num(key: str, value: Any, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ProblemError(f"{key}: expected a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ProblemError(f"{key}: must be finite, got {value!r}")
+    if positive and v <= 0:
+        raise ProblemError(f"{key}: must be > 0, got {value!r}")
+    return v
+
+
+def _keys(key: str, d: Any, allowed: set[str]) -> dict:
+    if not isinstance(d, dict):
+        raise ProblemError(f"{key}: expected an object, got {type(d).__name__}")
+    unknown = set(d) - allowed
+    if unknown:
+        raise ProblemError(f"{key}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
+    return d
+
+
+def build(problem: dict):
+    """(Scaler, TimeLaw, n_steps, dt) from a parsed problem; raises ProblemError."""
+    import jax.numpy as jnp
+
+    from . import _bounds, _path, _robot, _scaler, _timelaw
+
+    _keys("problem", problem, TOP_KEYS)
+    for k in ("path", "time_law", "dt", "duration"):
+        if k not in problem:
+            raise ProblemError(f"{k}: required key is missing")
+    dt = _num("dt", problem["dt"], positive=True)
+    duration = _num("duration", problem["duration"], positive=True)
+
+    p = problem["path"]
+    kind = _keys("path", p, {"kind", "waypoints", "a", "b"}).get("kind")
+    if kind == "spline":
+        w = np.asarray(p.get("waypoints"), dtype=float) if "waypoints" in p else None
+        if w is None or w.ndim != 2 or w.shape[0] < 2:
+            raise ProblemError("path.waypoints: expected a list of at least 2 equal-length lists")
+        if not np.all(np.isfinite(w)):
+            raise ProblemError("path.waypoints: contains NaN or inf")
+        path = _path.spline_path(jnp.asarray(w))
+    elif kind == "rp_ellipse":
+        path = _path.rp_ellipse(_num("path.a", p.get("a", 0.4), True), _num("path.b", p.get("b", 0.8), True))
+    elif kind in ("thesis2", "thesis3"):
+        path = _path.thesis_path2() if kind == "thesis2" else _path.thesis_path3()
+    else:
+        raise ProblemError(f"path.kind: unknown kind {kind!r}; known: spline, rp_ellipse, thesis2, thesis3")
+    n_joints = int(np.asarray(path(jnp.asarray(0.0))).shape[-1])
+
+    tl = problem["time_law"]
+    kind = _keys("time_law", tl, {"kind", "speed", "distance", "v_max", "a_max", "j_max"}).get("kind")
+    try:
+        if kind == "constant_speed":
+            law = _timelaw.constant_speed(_num("time_law.speed", tl.get("speed")))
+        elif kind == "paper":
+            law = _timelaw.paper_time_law()
+        elif kind == "double_s":
+            names = ("distance", "v_max", "a_max", "j_max")
+            law = _timelaw.double_s(*(_num(f"time_law.{k}", tl.get(k)) for k in names))
+        else:
+            raise ProblemError(f"time_law.kind: unknown kind {kind!r}; known: constant_speed, paper, double_s")
+    except ProblemError:
+        raise
+    except ValueError as err:
+        raise ProblemError(f"time_law.{err}") from err
+
+    lims = {}
+    for k, v in _keys("limits", problem.get("limits", {}), set(LIMIT_KEYS)).items():
+        a = np.asarray(v, dtype=float) if isinstance(v, list) else None
+        if a is None or a.shape != (2, n_joints):
+            raise ProblemError(f"limits.{k}: expected [[lo x{n_joints}], [hi x{n_joints}]]")
+        if np.any(np.isnan(a)):
+            raise ProblemError(f"limits.{k}: contains NaN")
+        if np.any(a[0] > a[1]):
+            raise ProblemError(f"limits.{k}: lower limit above upper limit")
+        lims[k] = _bounds.limit(a[0], a[1])
+    robot = None
+    if "robot" in problem:
+        try:
+            robot = _robot.load_robot(problem["robot"])
+        except ValueError as err:
+            raise ProblemError(f"robot: {err}") from err
+        if robot.n_dof != n_joints:
+            raise ProblemError(f"robot: has {robot.n_dof} joints but the path has {n_joints}")
+    elif "tau" in lims or "taud" in lims:
+        raise ProblemError("limits.tau/taud: need a robot")
+    la = problem.get("lookahead_points", 16)
+    if isinstance(la, bool) or not isinstance(la, int) or la < 0:
+        raise ProblemError(f"lookahead_points: expected an integer >= 0, got {la!r}")
+    scaler = _scaler.Scaler(path, _bounds.JointLimits(**lims), dt=dt, robot=robot, lookahead_points=la)
+    return scaler, law, int(math.ceil(duration / dt)), dt
+
+
+def run_file(src: str, out: str) -> dict:
+    """Run a problem file and write the .npz; returns a short summary."""
+    import jax
+
+    from ._scaler import scale
+
+    try:
+        problem = json.loads(pathlib.Path(src).read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ProblemError(f"problem: cannot read {src}: {err}") from err
+    scaler, law, n, dt = build(problem)
+    tr = jax.jit(scale, static_argnums=2)(scaler, law, n)
+    s = jax.tree.map(np.asarray, tr.samples)
+    done = np.nonzero(s.done)[0]
+    end = int(done[0]) + 1 if done.size else n
+    data = dict(t=s.t, u=s.u, du=s.du, ddu=s.ddu, dddu=s.dddu, q=s.q, dq=s.dq, ddq=s.ddq, dddq=s.dddq)
+    data.update({name: getattr(s.bounds, name) for name in s.bounds._fields})
+    data["binding_kind"], data["binding_joint"] = s.binding.kind, s.binding.joint
+    data["empty"] = s.empty
+    if s.extra is not None:
+        data["tau"], data["dtau"] = s.extra.tau, s.extra.dtau
+    data = {k: v[:end] for k, v in data.items()}
+    if not all(np.all(np.isfinite(v)) for v in data.values() if v.dtype.kind == "f"):
+        raise ProblemError("result: non-finite values in the scaled trajectory")
+    np.savez(out, **data)
+    return {"steps": end, "traversal_time": float(tr.traversal_time), "reached_end": bool(done.size)}

@@ -1,0 +1,60 @@
+"""The command line: ``jaxscale scale`` and ``jaxscale model``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxscale import cli
+
+GOOD = {
+    "path": {"kind": "spline", "waypoints": [[0.1, 0.2], [0.3, 0.1], [0.6, 0.4]]},
+    "time_law": {"kind": "constant_speed", "speed": 0.5},
+    "limits": {"qd": [[-1, -1], [1, 1]], "qdd": [[-4, -4], [4, 4]], "qddd": [[-40, -40], [40, 40]]},
+    "dt": 0.001,
+    "duration": 4.0,
+}
+
+
+def _write(tmp_path, problem):
+    p = tmp_path / "problem.json"
+    p.write_text(json.dumps(problem))
+    return p
+
+
+def test_scale_writes_npz_with_the_documented_arrays(tmp_path):
+    out = tmp_path / "out.npz"
+    assert cli.main(["scale", str(_write(tmp_path, GOOD)), "-o", str(out)]) == 0
+    z = np.load(out)
+    for k in ("t", "u", "du", "ddu", "dddu", "q", "dq", "ddq", "dddq",
+              "du_min", "du_max", "ddu_min", "ddu_max", "dddu_min", "dddu_max"):
+        assert k in z.files
+    assert z["u"][-1] == pytest.approx(1.0, abs=1e-9)  # stopped when u reached the end
+    assert np.max(np.abs(z["dq"])) <= 1.0 + 1e-9
+    np.testing.assert_allclose(np.diff(z["t"]), 0.001)
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"robot": "no_such_robot"}, "robot"),
+    ({"limits": {"qd": [[-1, -1, -1], [1, 1, 1]]}}, "limits.qd"),
+    ({"limits": {"qdd": [[1, 1], [-1, -1]]}}, "limits.qdd"),
+    ({"limits": {"qddd": [[float("nan"), -1], [1, 1]]}}, "limits.qddd"),
+    ({"dt": -1.0}, "dt"),
+    ({"colour": "red"}, "colour"),
+    ({"time_law": {"kind": "constant_speed", "speed": -2}}, "speed"),
+    ({"path": {"kind": "circle"}}, "path.kind"),
+    ({"limits": {"tau": [[-1, -1], [1, 1]]}}, "need a robot"),
+])
+def test_bad_problem_names_the_key_and_writes_nothing(tmp_path, capsys, change, key):
+    out = tmp_path / "out.npz"
+    problem = {**GOOD, **change}
+    assert cli.main(["scale", str(_write(tmp_path, problem)), "-o", str(out)]) == 2
+    assert key in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_model_prints_the_builtin_path(capsys):
+    assert cli.main(["model", "rp"]) == 0
+    path = capsys.readouterr().out.strip()
+    assert path.endswith("rp.xml")
+    assert cli.main(["model", "nope"]) == 2
