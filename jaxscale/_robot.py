@@ -78,8 +78,11 @@ class Robot:
         """(τ, τ̇) with τ̇ = d/dt ID along (q̇, q̈, q⃛), by one ``jax.jvp``."""
         return jax.jvp(self.inverse_dynamics, (q, dq, ddq), (dq, ddq, dddq))
 
-    def terms(self, d, du, ddu, measurement: Measurement | None = None) -> TorqueTerms:
-        """a1, a2, b2 at path derivatives d and (u̇, ü) (model-based or controller mode)."""
+    def terms(self, d, du, ddu, measurement: Measurement | None = None, rate: bool = True) -> TorqueTerms:
+        """a1, a2, b2 at path derivatives d and (u̇, ü) (model-based or controller mode).
+
+        ``rate=False`` skips the jvp of b2 (returned as zeros) where only τ rows are needed.
+        """
         du_ = du[..., None]
         ddu_ = ddu[..., None]
         qdd0 = d.f2 * du_**2
@@ -95,18 +98,21 @@ class Robot:
             fb_a = m.kp * e + m.kv * de
             fb_b = m.kp * de + m.kv * dde
         a2, a1 = jax.jvp(lambda a: self.inverse_dynamics(q, dq, a), (qdd0,), (d.f1,))
+        if not rate:
+            return TorqueTerms(a1, a2 + fb_a, jnp.zeros_like(a2))
         _, b2 = jax.jvp(self.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
         return TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
 
-    def rows(self, d, du, ddu, limits: _bounds.JointLimits, measurement=None):
-        """Torque rows (ü level) and torque-rate rows (u⃛ level), with their terms."""
+    def rows(self, d, du, ddu, limits: _bounds.JointLimits, measurement=None, rate: bool = True):
+        """Torque rows (ü level) and torque-rate rows (u⃛ level, if ``rate``), with their terms."""
         acc, jerk = [], []
         if limits.tau is None and limits.taud is None:
             return acc, jerk, None
-        t = self.terms(d, du, ddu, measurement)
+        rate = rate and limits.taud is not None
+        t = self.terms(d, du, ddu, measurement, rate=rate)
         if limits.tau is not None:
             acc.append(Rows(Kind.TORQUE, t.a1, t.a2, limits.tau.lo, limits.tau.hi))
-        if limits.taud is not None:
+        if rate:
             jerk.append(Rows(Kind.TORQUE_RATE, t.a1, t.b2, limits.taud.lo, limits.taud.hi))
         return acc, jerk, t
 

@@ -105,14 +105,17 @@ def _scaled(lim: _bounds.Limit | None, psi) -> _bounds.Limit | None:
     return _bounds.Limit(jnp.clip(lim.lo, -big, big) * psi, jnp.clip(lim.hi, -big, big) * psi)
 
 
-def _levels(scaler: Scaler, d, du, ddu, measurement):
-    """Rows of the three levels at path derivatives d and state (u̇, ü)."""
+def _levels(scaler: Scaler, d, du, ddu, measurement, rate: bool = True):
+    """Rows of the three levels at path derivatives d and state (u̇, ü).
+
+    ``rate=False``: the caller discards the jerk level; the torque-rate jvp is skipped.
+    """
     limits = scaler.limits._replace(qd=_scaled(scaler.limits.qd, scaler.psi))
     pl = scaler.path_limits._replace(du=_scaled(scaler.path_limits.du, scaler.psi))
     vel, acc, jerk = _bounds.kinematic_rows(d.f1, d.f2, d.f3, du, ddu, limits, pl)
     extra = None
     if scaler.robot is not None:
-        rows_acc, rows_jerk, extra = scaler.robot.rows(d, du, ddu, limits, measurement)
+        rows_acc, rows_jerk, extra = scaler.robot.rows(d, du, ddu, limits, measurement, rate=rate)
         acc, jerk = acc + rows_acc, jerk + rows_jerk
     return vel, acc, jerk, extra
 
@@ -129,7 +132,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     if scaler.predictive and measurement is None:
         T = scaler.dt
         dn = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
-        vel, acc, _, _ = _levels(scaler, dn, du + T * ddu, ddu, None)
+        vel, acc, _, _ = _levels(scaler, dn, du + T * ddu, ddu, None, rate=False)
     report = _bounds.estimate(vel, acc, jerk)
     if scaler.lookahead_points > 0:
         report = _lookahead(scaler, u, du, report)
@@ -180,7 +183,7 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
 
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        vel, _, _, _ = _levels(scaler, d, du, jnp.zeros_like(du), None)
+        vel, _, _, _ = _levels(scaler, d, du, jnp.zeros_like(du), None, rate=False)
         w = _bounds.intersect(vel).hi
         _, acc, jerk, _ = _levels(scaler, d, w, jnp.zeros_like(du), None)
         return w, _bounds.intersect(acc).lo, _bounds.intersect(jerk).lo

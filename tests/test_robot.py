@@ -134,17 +134,18 @@ def test_controller_mode_terms_reduce_to_model_based_on_the_path_and_add_feedbac
     path = js.rp_ellipse()
     d = path.derivatives(jnp.asarray(1.1))
     du, ddu = jnp.asarray(1.3), jnp.asarray(0.4)
-    base = ROBOT.terms(d, du, ddu)
+    terms = jax.jit(ROBOT.terms)  # unjitted MJX dispatches op by op (seconds)
+    base = terms(d, du, ddu)
     qdd = d.f2 * du**2 + d.f1 * ddu
     kp, kv = jnp.asarray([800.0, 2500.0]), jnp.asarray([20.0, 30.0])
     on_path = js.Measurement(d.f, d.f1 * du, qdd, kp, kv)
-    t = ROBOT.terms(d, du, ddu, on_path)
+    t = terms(d, du, ddu, on_path)
     for x, y in zip(t, base):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-12)
     # off the path: a2 gains K_p e + K_v ė; a1 = Ĥ(q) f' is the mass matrix times f'
     dq_err = jnp.asarray([0.01, -0.02])
     meas = js.Measurement(d.f - 0.001, d.f1 * du - dq_err, qdd, kp, kv)
-    t2 = ROBOT.terms(d, du, ddu, meas)
+    t2 = terms(d, du, ddu, meas)
     m = js.mj_model("rp")
     dat = mujoco.MjData(m)
     q0 = np.asarray(meas.q)
@@ -152,5 +153,5 @@ def test_controller_mode_terms_reduce_to_model_based_on_the_path_and_add_feedbac
                                                                                    np.zeros(2), 0.0)
     np.testing.assert_allclose(np.asarray(t2.a1), h_f1, rtol=1e-9)  # Ĥ(q) f' from the C API
     qdd0 = d.f2 * du**2
-    want_a2 = ROBOT.inverse_dynamics(meas.q, meas.dq, qdd0) + kp * 0.001 + kv * dq_err
+    want_a2 = ID(meas.q, meas.dq, qdd0) + kp * 0.001 + kv * dq_err
     np.testing.assert_allclose(np.asarray(t2.a2), np.asarray(want_a2), rtol=1e-12)
