@@ -34,15 +34,14 @@ def _unscaled(path, law, n):
     r = jax.vmap(lambda x: evaluate_time_law(law, x))(t)
     past = r.u >= path.u_end
     u = jnp.where(past, path.u_end, r.u)
-    du, ddu, dddu = (jnp.where(past, 0.0, x) for x in (r.du, r.ddu, r.dddu))
+    du, ddu = (jnp.where(past, 0.0, x) for x in (r.du, r.ddu))
     d = jax.vmap(path.derivatives)(u)
     dq = d.f1 * du[:, None]
     ddq = d.f2 * du[:, None] ** 2 + d.f1 * ddu[:, None]
-    dddq = d.f3 * du[:, None] ** 3 + 3 * d.f2 * (du * ddu)[:, None] + d.f1 * dddu[:, None]
-    # u̇_d, ü_d jump: the jerk is a Dirac there; report finite differences of the samples.
-    q = d.f
-    return dict(t=np.asarray(t), u=np.asarray(u), du=np.asarray(du), q=np.asarray(q), dq=np.asarray(dq),
-                ddq=np.asarray(ddq), dddq_fd=np.diff(np.asarray(q), 3, axis=0) / DT**3, dddq=np.asarray(dddq))
+    # u̇_d, ü_d jump: the jerk is a Dirac there; report third differences of the samples.
+    q = np.asarray(d.f)
+    return dict(t=np.asarray(t), u=np.asarray(u), dq=np.asarray(dq), ddq=np.asarray(ddq),
+                dddq=np.diff(q, 3, axis=0) / DT**3)
 
 
 def _violation(x, lim):
@@ -67,23 +66,21 @@ def run(out: str, progress: Callable[[str], None] = print) -> pathlib.Path:
         progress(f"[{i}/3] {name}: compiling and scanning {N_STEPS} steps")
         tr = f(Scaler(path, lim, dt=DT, lookahead_points=la), law, N_STEPS)
         s = jax.tree.map(np.asarray, tr.samples)
-        runs[name] = dict(t=s.t, u=s.u, du=s.du, ddu=s.ddu, dddu=s.dddu, q=s.q, dq=s.dq, ddq=s.ddq,
-                          dddq=s.dddq, bounds=s.bounds, ref=s.reference.u, T=float(tr.traversal_time))
+        runs[name] = dict(t=s.t, u=s.u, du=s.du, ddu=s.ddu, dddu=s.dddu, dq=s.dq, ddq=s.ddq, dddq=s.dddq,
+                          bounds=s.bounds)
 
     rows = []
     for name, r in runs.items():
-        dddq = r["dddq_fd"] if name == "direct" else r["dddq"]
         t_end = float(r["t"][np.argmax(r["u"] >= path.u_end - 1e-9)])
         rows.append((name, t_end, _violation(r["dq"], lim.qd), _violation(r["ddq"], lim.qdd),
-                     _violation(dddq, lim.qddd), float(r["u"][-1] - path.u_end)))
+                     _violation(r["dddq"], lim.qddd), float(r["u"][-1] - path.u_end)))
 
     fig, ax = plt.subplots(3, 2, figsize=(12, 10), sharex=True)
     colors = {"direct": "tab:gray", "scaled": "tab:orange", "scaled + look-ahead": "tab:blue"}
     for name, r in runs.items():
-        n = len(r["t"])
         for j, (key, lim_, lab) in enumerate((("dq", lim.qd, "q̇"), ("ddq", lim.qdd, "q̈"),
                                                ("dddq", lim.qddd, "q⃛"))):
-            y = r["dddq_fd"] if (name == "direct" and key == "dddq") else r[key]
+            y = r[key]
             tt = r["t"][: len(y)]
             for k in range(2):
                 ax[j, k].plot(tt, y[:, k], color=colors[name], lw=1, label=name)
@@ -92,7 +89,6 @@ def run(out: str, progress: Callable[[str], None] = print) -> pathlib.Path:
                 ax[j, k].set_ylabel(f"{lab}{k + 1}")
                 lo, hi = float(lim_.lo[k]), float(lim_.hi[k])
                 ax[j, k].set_ylim(lo - 0.6 * (hi - lo), hi + 0.6 * (hi - lo))
-        del n
     ax[0, 0].legend(loc="upper right", fontsize=8)
     ax[2, 0].set_xlabel("t [s]")
     ax[2, 1].set_xlabel("t [s]")

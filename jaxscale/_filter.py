@@ -211,25 +211,25 @@ def _bracketed_root(fn, lo, hi, iters: int) -> Array:
 def _position_law(z1, z2, z3, rp, rm, ap, am, iters: int):
     """Next normalised error acceleration a′ (FILTER.md §5.3): root of S(a′) = 0."""
 
-    def surface(a):
+    def surface(a, z1, z2, rp, rm, ap, am):
         g = z2 + a
         return z1 + g + _braking_displacement(g, a, rp, rm, ap, am)
 
     lo = jnp.maximum(z3 - rm, -am)
     hi = jnp.minimum(z3 + rp, ap)
     sg = lax.stop_gradient
-    c = [sg(x) for x in (z1, z2, z3, rp, rm, ap, am)]
+    params = (z1, z2, rp, rm, ap, am)
+    params_sg = tuple(sg(x) for x in params)
 
     def surface_sg(a):
-        g = c[1] + a
-        return c[0] + g + _braking_displacement(g, a, *c[3:])
+        return surface(a, *params_sg)
 
     lo_c, hi_c = sg(lo), sg(hi)
     s_lo, s_hi = surface_sg(lo_c), surface_sg(hi_c)
 
     root = _bracketed_root(surface_sg, lo_c, hi_c, iters)
     # Implicit-function gradient: value = root, d(root) = −∂S/∂θ / ∂S/∂a′.
-    s_val, slope = jax.jvp(surface, (root,), (jnp.ones_like(root),))
+    s_val, slope = jax.jvp(lambda a: surface(a, *params), (root,), (jnp.ones_like(root),))
     slope = sg(slope)
     slope = jnp.where(slope > 0, slope, 1.0)
     root = root - (s_val - sg(s_val)) / slope

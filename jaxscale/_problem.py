@@ -64,12 +64,10 @@ def build(problem: dict):
     p = problem["path"]
     kind = _keys("path", p, {"kind", "waypoints", "a", "b"}).get("kind")
     if kind == "spline":
-        w = np.asarray(p.get("waypoints"), dtype=float) if "waypoints" in p else None
-        if w is None or w.ndim != 2 or w.shape[0] < 2:
-            raise ProblemError("path.waypoints: expected a list of at least 2 equal-length lists")
-        if not np.all(np.isfinite(w)):
-            raise ProblemError("path.waypoints: contains NaN or inf")
-        path = _path.spline_path(jnp.asarray(w))
+        try:
+            path = _path.spline_path(jnp.asarray(np.asarray(p.get("waypoints"), dtype=float)))
+        except (TypeError, ValueError) as err:  # ragged lists, non-numbers, shape, NaN
+            raise ProblemError(f"path.waypoints: {err}") from err
     elif kind == "rp_ellipse":
         path = _path.rp_ellipse(_num("path.a", p.get("a", 0.4), True), _num("path.b", p.get("b", 0.8), True))
     elif kind in ("thesis2", "thesis3"):
@@ -100,11 +98,10 @@ def build(problem: dict):
         a = np.asarray(v, dtype=float) if isinstance(v, list) else None
         if a is None or a.shape != (2, n_joints):
             raise ProblemError(f"limits.{k}: expected [[lo x{n_joints}], [hi x{n_joints}]]")
-        if np.any(np.isnan(a)):
-            raise ProblemError(f"limits.{k}: contains NaN")
-        if np.any(a[0] > a[1]):
-            raise ProblemError(f"limits.{k}: lower limit above upper limit")
-        lims[k] = _bounds.limit(a[0], a[1])
+        try:
+            lims[k] = _bounds.limit(a[0], a[1])  # NaN, lo > hi
+        except ValueError as err:
+            raise ProblemError(f"limits.{k}: {err}") from err
     robot = None
     if "robot" in problem:
         try:

@@ -120,26 +120,37 @@ class Robot:
 jax.tree_util.register_dataclass(Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof"])
 
 
+def _parse(src: str) -> mujoco.MjModel:
+    """MjModel from a built-in name, an XML string or an MJCF file (errors name ``robot``)."""
+    try:
+        if src in BUILTIN_MODELS:
+            return mujoco.MjModel.from_xml_path(str(model_path(src)))
+        if src.lstrip().startswith("<"):
+            return mujoco.MjModel.from_xml_string(src)
+        if not pathlib.Path(src).is_file():
+            raise ValueError(f"robot: no such MJCF file or built-in model: {src!r}")
+        return mujoco.MjModel.from_xml_path(src)
+    except ValueError as err:
+        if str(err).startswith("robot:"):
+            raise
+        raise ValueError(f"robot: the MJCF does not parse: {err}") from err
+
+
+def _prepare(m: mujoco.MjModel) -> mujoco.MjModel:
+    """Zero frictionloss (applied smoothly instead); disable contacts, constraints, Euler damping."""
+    m.dof_frictionloss[:] = 0.0
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+    return m
+
+
 def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05) -> Robot:
     """Load a fixed-base robot from an MJCF file, a built-in name ("rp") or an XML string.
 
     Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
     ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε).
     """
-    src = str(mjcf)
-    try:
-        if src in BUILTIN_MODELS:
-            m = mujoco.MjModel.from_xml_path(str(model_path(src)))
-        elif src.lstrip().startswith("<"):
-            m = mujoco.MjModel.from_xml_string(src)
-        else:
-            if not pathlib.Path(src).is_file():
-                raise ValueError(f"robot: no such MJCF file or built-in model: {src!r}")
-            m = mujoco.MjModel.from_xml_path(src)
-    except ValueError as err:
-        if str(err).startswith("robot:"):
-            raise
-        raise ValueError(f"robot: the MJCF does not parse: {err}") from err
+    m = _parse(str(mjcf))
     ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     bad = [int(t) for t in m.jnt_type if int(t) not in ok_types]
     if bad:
@@ -147,18 +158,10 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05) -> Robot:
     if not eps > 0:
         raise ValueError(f"eps: must be > 0, got {eps}")
     coulomb = np.array(m.dof_frictionloss)
-    m.dof_frictionloss[:] = 0.0
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
-    model = mjx.put_model(m, impl="jax")
+    model = mjx.put_model(_prepare(m), impl="jax")
     return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv))
 
 
 def mj_model(robot_src: str | pathlib.Path) -> mujoco.MjModel:
     """The C-API model matching :func:`load_robot` (frictionloss zeroed, same flags)."""
-    src = str(robot_src)
-    m = mujoco.MjModel.from_xml_path(str(model_path(src)) if src in BUILTIN_MODELS else src)
-    m.dof_frictionloss[:] = 0.0
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
-    return m
+    return _prepare(_parse(str(robot_src)))

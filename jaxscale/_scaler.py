@@ -105,14 +105,19 @@ def _scaled(lim: _bounds.Limit | None, psi) -> _bounds.Limit | None:
     return _bounds.Limit(jnp.clip(lim.lo, -big, big) * psi, jnp.clip(lim.hi, -big, big) * psi)
 
 
+def _kinematic_levels(scaler: Scaler, d, du, ddu):
+    """(ψ-scaled joint limits, kinematic rows of the three levels) at d and (u̇, ü)."""
+    limits = scaler.limits._replace(qd=_scaled(scaler.limits.qd, scaler.psi))
+    pl = scaler.path_limits._replace(du=_scaled(scaler.path_limits.du, scaler.psi))
+    return (limits, *_bounds.kinematic_rows(d.f1, d.f2, d.f3, du, ddu, limits, pl))
+
+
 def _levels(scaler: Scaler, d, du, ddu, measurement, rate: bool = True):
     """Rows of the three levels at path derivatives d and state (u̇, ü).
 
     ``rate=False``: the caller discards the jerk level; the torque-rate jvp is skipped.
     """
-    limits = scaler.limits._replace(qd=_scaled(scaler.limits.qd, scaler.psi))
-    pl = scaler.path_limits._replace(du=_scaled(scaler.path_limits.du, scaler.psi))
-    vel, acc, jerk = _bounds.kinematic_rows(d.f1, d.f2, d.f3, du, ddu, limits, pl)
+    limits, vel, acc, jerk = _kinematic_levels(scaler, d, du, ddu)
     extra = None
     if scaler.robot is not None:
         rows_acc, rows_jerk, extra = scaler.robot.rows(d, du, ddu, limits, measurement, rate=rate)
@@ -183,7 +188,7 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
 
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        vel, _, _, _ = _levels(scaler, d, du, jnp.zeros_like(du), None, rate=False)
+        _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))  # velocity rows are kinematic
         w = _bounds.intersect(vel).hi
         _, acc, jerk, _ = _levels(scaler, d, w, jnp.zeros_like(du), None)
         return w, _bounds.intersect(acc).lo, _bounds.intersect(jerk).lo

@@ -145,7 +145,7 @@ def test_float32_scale_runs_and_meets_limits():
     path = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), js.rp_ellipse())
     lim = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), RP_LIMITS)
     sc = js.Scaler(path, lim, dt=jnp.float32(1e-3), lookahead_points=16)
-    tr = jax.jit(js.scale, static_argnums=2)(sc, js.paper_time_law(), 9000, jnp.float32(0.0))
+    tr = scale_jit(sc, js.paper_time_law(), 9000, jnp.float32(0.0))
     s = tr.samples
     assert s.u.dtype == jnp.float32
     n = int(np.argmax(np.asarray(s.done))) + 1
