@@ -48,7 +48,7 @@ def main() -> None:
             rng = np.random.default_rng(0)
             x = [jnp.asarray(rng.normal(size=(b, robot.n_dof))) for _ in range(4)]
             tj = timed(fj, x, a.repeats) / b
-            tn = timed(f, x, 1) / b if b <= 1024 else float("nan")
+            tn = timed(f, x, 1) / b if b <= 64 else float("nan")  # op-by-op dispatch: seconds per call
             print(f"| {name} | {b} | {tj * 1e6:.2f} | {tn * 1e6:.1f} |")
 
 

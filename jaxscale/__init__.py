@@ -28,7 +28,16 @@ from ._path import (
     thesis_path2,
     thesis_path3,
 )
-from ._robot import BUILTIN_MODELS, Measurement, Robot, TorqueTerms, load_robot, mj_model, model_path
+from ._robot import (
+    BUILTIN_MODELS,
+    Measurement,
+    Robot,
+    TorqueTerms,
+    load_robot,
+    mj_model,
+    model_path,
+    panda_limits,
+)
 from ._scaler import (
     Sample,
     Scaler,

@@ -38,6 +38,7 @@ class Kind(enum.IntEnum):
     TORQUE_RATE = 5  # generalised-force derivative (7), (31)
     TOOL = 6  # tool-frame rows (thesis ch. 3)
     LOOKAHEAD = 7  # R⁺ lowered by the velocity look-ahead (braking to a bound ahead)
+    FEASIBILITY = 8  # R⁺ lowered so that [S⁻, S⁺] keeps a braking and accelerating margin
 
 
 class Rows(NamedTuple):

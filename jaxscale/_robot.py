@@ -30,7 +30,7 @@ from ._bounds import Kind, Rows
 
 Array = jax.Array
 _MODELS = pathlib.Path(__file__).parent / "models"
-BUILTIN_MODELS = {"rp": "rp.xml"}
+BUILTIN_MODELS = {"rp": "rp.xml", "panda7": "panda7.xml"}
 
 
 def model_path(name: str) -> pathlib.Path:
@@ -40,12 +40,36 @@ def model_path(name: str) -> pathlib.Path:
     return _MODELS / BUILTIN_MODELS[name]
 
 
+def panda_limits() -> _bounds.JointLimits:
+    """Franka Emika Panda's published joint limits (see ``models/panda7.xml``).
+
+    Velocity, acceleration, jerk, torque and torque-rate limits are symmetric; the position
+    range is in the MJCF.
+    """
+    sym = lambda x: _bounds.limit(-np.asarray(x, float), np.asarray(x, float))  # noqa: E731
+    return _bounds.JointLimits(
+        qd=sym([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]),
+        qdd=sym([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]),
+        qddd=sym([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]),
+        tau=sym([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]),
+        taud=sym([1000.0] * 7),
+    )
+
+
 class TorqueTerms(NamedTuple):
     """τ = a1·ü + a2 and τ̇ = b1·u⃛ + b2 with b1 = a1 ((22)–(31))."""
 
     a1: Array
     a2: Array
     b2: Array
+
+
+class SpeedTerms(NamedTuple):
+    """τ along the path at speed v = u̇ (model-based): a1·ü + g0 + b·v² + V₁f'·v + V₂tanh(f'v/ε)."""
+
+    a1: Array
+    g0: Array
+    b: Array
 
 
 class Measurement(NamedTuple):
@@ -102,6 +126,20 @@ class Robot:
             return TorqueTerms(a1, a2 + fb_a, jnp.zeros_like(a2))
         _, b2 = jax.jvp(self.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
         return TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
+
+    def speed_terms(self, d) -> SpeedTerms:
+        """Coefficients of τ(u̇, ü) on the path at d: two MJX evaluations, then any u̇ is cheap."""
+        q, f1 = d.f, d.f1
+        zero = jnp.zeros_like(f1)
+        g0 = self.inverse_dynamics(q, zero, zero)
+        tau1, a1 = jax.jvp(lambda a: self.inverse_dynamics(q, f1, a), (d.f2,), (f1,))
+        b = tau1 - g0 - self.model.dof_damping * f1 - self.coulomb * jnp.tanh(f1 / self.eps)
+        return SpeedTerms(a1, g0, b)
+
+    def torque_at_speed(self, st: SpeedTerms, d, v) -> Array:
+        """The ü-independent part of τ on the path at speed v (the a2 of (22) with e = 0)."""
+        fv = d.f1 * v[..., None]
+        return st.g0 + st.b * v[..., None] ** 2 + self.model.dof_damping * fv + self.coulomb * jnp.tanh(fv / self.eps)
 
     def rows(self, d, du, ddu, limits: _bounds.JointLimits, measurement=None, rate: bool = True):
         """Torque rows (ü level) and torque-rate rows (u⃛ level, if ``rate``), with their terms."""

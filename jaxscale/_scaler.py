@@ -44,6 +44,12 @@ class Scaler:
     lookahead_points: number of preview points of the velocity look-ahead (0: off).
     lookahead_horizon: preview length in seconds at the current speed u̇.
     lookahead_safety: factor ∈ (0, 1] on the braking capability the look-ahead assumes.
+    feasibility_margin: κ ∈ [0, 1), or a negative value to switch it off. R⁺ is lowered to
+      the largest u̇ at which the acceleration interval [S⁻, S⁺] (joint acceleration,
+      torque and path rows along the path) still contains [−κ m, κ m], with m the smaller
+      of −S⁻ and S⁺ at u̇ = 0. It is the maximum-velocity curve of the acceleration rows, with a margin
+      (the thesis' local bound-scaling R̃⁺, FILTER.md §8). Without it, the f''u̇² and
+      Coriolis terms can make S⁻ > 0 at high speed: the filter could then only accelerate.
     """
 
     path: Path
@@ -56,12 +62,13 @@ class Scaler:
     lookahead_points: int = 0
     lookahead_horizon: Array | float = 0.5
     lookahead_safety: Array | float = 0.8
+    feasibility_margin: Array | float = 0.1
 
 
 jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
-                 "lookahead_safety"],
+                 "lookahead_safety", "feasibility_margin"],
     meta_fields=["predictive", "lookahead_points"],
 )
 
@@ -134,14 +141,65 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     """
     d = path_derivatives(scaler.path, u)
     vel, acc, jerk, extra = _levels(scaler, d, du, ddu, measurement)
+    d_vel = d  # path derivatives where the velocity and acceleration rows are taken
     if scaler.predictive and measurement is None:
         T = scaler.dt
-        dn = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
-        vel, acc, _, _ = _levels(scaler, dn, du + T * ddu, ddu, None, rate=False)
+        d_vel = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
+        vel, acc, _, _ = _levels(scaler, d_vel, du + T * ddu, ddu, None, rate=False)
     report = _bounds.estimate(vel, acc, jerk)
+    v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max)
+    report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
         report = _lookahead(scaler, u, du, report)
+    # Safe behaviour on an empty acceleration interval: apply the smaller of the crossed
+    # bounds to both sides (decelerate as much as the crossed rows allow).
+    b = report.bounds
+    crossed = b.ddu_min > b.ddu_max
+    report = report._replace(bounds=b._replace(ddu_min=jnp.where(crossed, b.ddu_max, b.ddu_min)))
     return report, d, extra
+
+
+def _acc_interval(scaler: Scaler, d, v, st):
+    """Acceleration interval along the path at speed v (model-based), for the feasibility test."""
+    _, _, acc, _ = _kinematic_levels(scaler, d, v, jnp.zeros_like(v))
+    if st is not None and scaler.limits.tau is not None:
+        tau = scaler.limits.tau
+        acc = acc + [_bounds.Rows(_bounds.Kind.TORQUE, st.a1, scaler.robot.torque_at_speed(st, d, v), tau.lo, tau.hi)]
+    return _bounds.intersect(acc)
+
+
+def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40):
+    """Largest u̇ ≤ v_max keeping [−κm, κm] ⊂ [S⁻, S⁺] (see ``Scaler.feasibility_margin``)."""
+    v_max = jnp.clip(v_max, 0.0, _bounds.BIG)
+    st = None
+    if scaler.robot is not None and scaler.limits.tau is not None:
+        st = scaler.robot.speed_terms(d)
+    zero = jnp.zeros_like(v_max)
+    iv0 = _acc_interval(scaler, d, zero, st)
+    m = scaler.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
+
+    def ok(v):
+        iv = _acc_interval(scaler, d, v, st)
+        return (iv.lo <= -m) & (iv.hi >= m) & ~iv.empty
+
+    def body(_, c):
+        lo, hi = c
+        mid = 0.5 * (lo + hi)
+        good = ok(mid)
+        return jnp.where(good, mid, lo), jnp.where(good, hi, mid)
+
+    lo, _ = lax.fori_loop(0, iters, body, (zero, v_max))
+    v = jnp.where(ok(v_max), v_max, lo)
+    return jnp.where(scaler.feasibility_margin < 0, v_max, v)
+
+
+def _lower_du_max(report: BoundsReport, v, kind) -> BoundsReport:
+    """R⁺ ← min(R⁺, v), tagging the binding kind where v is the smaller."""
+    b = report.bounds
+    lowered = v < b.du_max
+    k = report.binding.kind.at[..., 1].set(jnp.where(lowered, int(kind), report.binding.kind[..., 1]))
+    j = report.binding.joint.at[..., 1].set(jnp.where(lowered, -1, report.binding.joint[..., 1]))
+    return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v)), binding=_bounds.Binding(k, j))
 
 
 def _brake_distance(v, w, A, J):
@@ -172,8 +230,10 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
 
     The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N
     (w = 0 at the path end u_end, where the motion must stop).
-    With a braking deceleration A and jerk J (the smallest authority −S⁻, −U⁻ found now
-    and at the preview points at speed w_i, times ``lookahead_safety``), the distance to
+    With a braking deceleration A and jerk J (the smallest authority −S⁻, −U⁻ found now —
+    all rows, torque included — and from the kinematic rows at the preview points at speed
+    w_i, times ``lookahead_safety``; the dynamics are not re-evaluated at the preview points,
+    which would multiply the cost of a step by N), the distance to
     brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
     the symmetric jerk-limited velocity change; R⁺ is lowered to the largest v that brakes
     to every w_i within u_i − u.
@@ -189,8 +249,8 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
         _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))  # velocity rows are kinematic
-        w = _bounds.intersect(vel).hi
-        _, acc, jerk, _ = _levels(scaler, d, w, jnp.zeros_like(du), None)
+        w = _feasible_speed(scaler, d, _bounds.intersect(vel).hi)
+        _, _, acc, jerk = _kinematic_levels(scaler, d, w, jnp.zeros_like(du))
         return w, _bounds.intersect(acc).lo, _bounds.intersect(jerk).lo
 
     w, s_lo, u_lo = jax.vmap(bounds_at)(ui)
@@ -201,13 +261,7 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
     A, J = jnp.maximum(A, tiny), jnp.maximum(J, tiny)
     w = jnp.maximum(w, 0.0)
     v = _max_speed_to_brake(w, delta, A, J)
-    v_min = jnp.min(v)
-    lowered = v_min < b.du_max
-    kind = report.binding.kind.at[..., 1].set(jnp.where(lowered, int(_bounds.Kind.LOOKAHEAD),
-                                                        report.binding.kind[..., 1]))
-    joint = report.binding.joint.at[..., 1].set(jnp.where(lowered, -1, report.binding.joint[..., 1]))
-    return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v_min)),
-                           binding=_bounds.Binding(kind, joint))
+    return _lower_du_max(report, jnp.min(v), _bounds.Kind.LOOKAHEAD)
 
 
 def reference_at(time_law: TimeLaw, t, u_end) -> Reference:

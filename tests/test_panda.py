@@ -1,0 +1,84 @@
+"""The 7-DOF Panda-like arm: dynamics against the C API, random spline paths with all five limits."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import jaxscale as js
+
+ROBOT = js.load_robot("panda7")
+LIMITS = js.panda_limits()
+HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
+EPS = 0.05
+
+
+def _c_inverse(m, d, q, dq, ddq):
+    d.qpos[:], d.qvel[:], d.qacc[:] = q, dq, ddq
+    mujoco.mj_inverse(m, d)
+    return d.qfrc_inverse.copy() + np.asarray(ROBOT.coulomb) * np.tanh(dq / EPS)
+
+
+def test_panda_inverse_dynamics_and_torque_rate_match_c_api():
+    m = js.mj_model("panda7")
+    d = mujoco.MjData(m)
+    assert ROBOT.n_dof == 7
+    tau_rate = jax.jit(ROBOT.torque_rate)
+    rng = np.random.default_rng(0)
+    h = 1e-6
+    for _ in range(10):
+        q = rng.uniform(m.jnt_range[:, 0], m.jnt_range[:, 1])
+        dq, ddq, dddq = rng.normal(size=7), 3 * rng.normal(size=7), 30 * rng.normal(size=7)
+        tau, dtau = tau_rate(q, dq, ddq, dddq)
+        np.testing.assert_allclose(np.asarray(tau), _c_inverse(m, d, q, dq, ddq), rtol=1e-5, atol=1e-8)
+        fd = (_c_inverse(m, d, q + h * dq, dq + h * ddq, ddq + h * dddq)
+              - _c_inverse(m, d, q - h * dq, dq - h * ddq, ddq - h * dddq)) / (2 * h)
+        np.testing.assert_allclose(np.asarray(dtau), fd, rtol=1e-5, atol=1e-5)
+
+
+def test_panda_random_splines_all_five_limits():
+    rng = np.random.default_rng(0)
+    paths = [js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7))) for _ in range(3)]
+    # three paths with the feasibility margin on, and the first once more with it off
+    batch = js.stack_paths(paths + paths[:1])
+    margins = jnp.asarray([0.3, 0.3, 0.3, -1.0])
+
+    def run(path, margin):
+        sc = js.Scaler(path, LIMITS, dt=1e-3, robot=ROBOT, lookahead_points=16, lookahead_safety=0.5,
+                       feasibility_margin=margin)
+        return js.scale(sc, js.constant_speed(2.0), 3000)
+
+    tr = jax.jit(jax.vmap(run))(batch, margins)
+    s = tr.samples
+    ratio = lambda x, lim: np.max(np.abs(np.asarray(x)) / np.asarray(lim.hi), axis=(1, 2))  # noqa: E731
+    # Without the feasibility bound the acceleration interval turns empty or gets S⁻ > 0 at
+    # high speed (Coriolis and f''u̇² terms), the filter cannot brake in time, and the joint
+    # velocity overshoots much more (measured 4.8 % on path 0; with the bound, 0.94 %).
+    assert ratio(s.dq, LIMITS.qd)[3] > 1.03
+    assert ratio(s.dq, LIMITS.qd)[0] < ratio(s.dq, LIMITS.qd)[3] - 0.02
+    ok = slice(0, 3)
+    T = np.asarray(tr.traversal_time)[ok]
+    assert np.all(np.isfinite(T)) and np.all(T < 3.0)
+    # the predictive rows neglect the T²/2·u⃛ term of u̇_{k+1}: measured excess 1.3e-4 of the limit
+    assert np.all(ratio(s.ddq, LIMITS.qdd)[ok] <= 1 + 1e-3)
+    assert np.all(ratio(s.dddq, LIMITS.qddd)[ok] <= 1 + 1e-4)
+    assert np.all(ratio(s.extra.tau, LIMITS.tau)[ok] <= 1 + 1e-4)
+    assert np.all(ratio(s.extra.dtau, LIMITS.taud)[ok] <= 1 + 1e-4)
+    # Known gap (issue 3 stays open for it): where R⁺ keeps falling while the torque-rate
+    # limit caps the jerk, the velocity guard lags the bound: measured up to 0.94 % over.
+    assert np.all(ratio(s.dq, LIMITS.qd)[ok] <= 1.015)
+    # τ re-checked with MuJoCo's C inverse dynamics on the sampled q, q̇, q̈ of one path.
+    m = js.mj_model("panda7")
+    d = mujoco.MjData(m)
+    n = int(np.argmax(np.asarray(s.done[0]))) + 1
+    q, dq, ddq = (np.asarray(x[0, :n]) for x in (s.q, s.dq, s.ddq))
+    tau = np.array([_c_inverse(m, d, q[k], dq[k], ddq[k]) for k in range(n)])
+    np.testing.assert_allclose(np.asarray(s.extra.tau[0, :n]), tau, rtol=1e-6, atol=1e-6)
+    assert np.max(np.abs(tau) / np.asarray(LIMITS.tau.hi)) <= 1 + 1e-4
+    print("traversal times", T, "velocity ratio", ratio(s.dq, LIMITS.qd)[ok])
+
+
+@pytest.mark.parametrize("name", ["rp", "panda7"])
+def test_builtin_models_listed(name):
+    assert js.model_path(name).is_file()
