@@ -17,7 +17,9 @@ from ._bounds import (
     limit,
     row_interval,
 )
+from ._controller import Controller, rp_gains
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
+from ._montecarlo import Draws, Study, draw, load_study, run_sample, run_study, sample_closed_loop, write_study
 from ._path import (
     Path,
     PathDerivatives,
@@ -28,6 +30,7 @@ from ._path import (
     thesis_path2,
     thesis_path3,
 )
+from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, saturate, sensor_init
 from ._robot import (
     BUILTIN_MODELS,
     Measurement,
@@ -37,6 +40,7 @@ from ._robot import (
     mj_model,
     model_path,
     panda_limits,
+    perturb_robot,
 )
 from ._scaler import (
     Sample,
@@ -50,6 +54,8 @@ from ._scaler import (
     scaler_init,
     scaler_step,
 )
+from ._scenarios import PAPER_ERRORS, SCENARIOS, paper_scenario, rp_limits
+from ._simulate import ClosedLoop, Metrics, Signals, distance_to_curve, simulate
 from ._timelaw import (
     TimeLaw,
     constant_speed,

@@ -1,52 +1,43 @@
-"""The demo: the paper's RP path (41) and time law (42) under the kinematic limits of §V.
+"""The demo: the paper's §V in closed loop — five scenarios on the RP manipulator.
 
-Three runs, side by side: the time law applied directly (no scaling), the online scaler
-as in the paper (bounds at the current state), and the scaler with the velocity
-look-ahead. Writes ``report.md`` and PNG figures into the output folder.
+(a) time law (42) applied directly, (b) a torque-only scaler, (c) the full scaler with all
+five limits, (d) an uncertain model, (e) velocity noise (see :mod:`jaxscale._scenarios`).
+Writes ``report.md`` and PNG figures in the style of the paper's Fig. 4–9.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
+import time
 from collections.abc import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from . import _bounds
-from ._path import rp_ellipse
-from ._scaler import Scaler, scale
-from ._timelaw import evaluate_time_law, paper_time_law
+from ._scenarios import DT, NOISE_STD, PAPER_ERRORS, SCENARIOS, paper_scenario, rp_limits, with_noise
+from ._simulate import ClosedLoop, simulate
 
-RP_KINEMATIC_LIMITS = _bounds.JointLimits(
-    qd=_bounds.limit([-0.8, -0.8], [2.5, 2.5]),
-    qdd=_bounds.limit([-8.0, -8.0], [10.0, 10.0]),
-    qddd=_bounds.limit([-110.0, -110.0], [180.0, 180.0]),
-)
-DT = 1e-3
-N_STEPS = 7000
-
-
-def _unscaled(path, law, n):
-    """q_d and its derivatives when u = u_d is applied directly (u_d stops at 2π)."""
-    t = jnp.arange(n) * DT
-    r = jax.vmap(lambda x: evaluate_time_law(law, x))(t)
-    past = r.u >= path.u_end
-    u = jnp.where(past, path.u_end, r.u)
-    du, ddu = (jnp.where(past, 0.0, x) for x in (r.du, r.ddu))
-    d = jax.vmap(path.derivatives)(u)
-    dq = d.f1 * du[:, None]
-    ddq = d.f2 * du[:, None] ** 2 + d.f1 * ddu[:, None]
-    # u̇_d, ü_d jump: the jerk is a Dirac there; report third differences of the samples.
-    q = np.asarray(d.f)
-    return dict(t=np.asarray(t), u=np.asarray(u), dq=np.asarray(dq), ddq=np.asarray(ddq),
-                dddq=np.diff(q, 3, axis=0) / DT**3)
+TITLES = {
+    "direct": "(a) time law (42) applied directly",
+    "gf_only": "(b) torque-only scaler",
+    "full": "(c) full scaler, exact model",
+    "uncertain": "(d) uncertain model",
+    "noise": "(e) uncertain model + velocity noise",
+}
+_BIG = _bounds.limit([-1e10, -1e10], [1e10, 1e10])
 
 
-def _violation(x, lim):
-    lo, hi = np.asarray(lim.lo), np.asarray(lim.hi)
-    return float(np.max(np.maximum(x - hi, lo - x) / (hi - lo)).clip(min=0.0))
+def _unsaturated(cl: ClosedLoop) -> ClosedLoop:
+    """The same loop with the plant's saturation removed (same pytree structure: no recompile)."""
+    plant = cl.plant
+    return dataclasses.replace(cl, plant=dataclasses.replace(
+        plant, tau=None if plant.tau is None else _BIG, taud=None if plant.taud is None else _BIG))
+
+
+def _np(tree):
+    return jax.tree.map(np.asarray, tree)
 
 
 def run(out: str, progress: Callable[[str], None] = print) -> pathlib.Path:
@@ -57,101 +48,306 @@ def run(out: str, progress: Callable[[str], None] = print) -> pathlib.Path:
 
     out_dir = pathlib.Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path, law, lim = rp_ellipse(), paper_time_law(), RP_KINEMATIC_LIMITS
-    f = jax.jit(scale, static_argnums=2)
-    runs = {}
-    progress("[1/3] time law (42) applied directly")
-    runs["direct"] = _unscaled(path, law, N_STEPS)
-    for i, (name, la) in enumerate((("scaled", 0), ("scaled + look-ahead", 16)), start=2):
-        progress(f"[{i}/3] {name}: compiling and scanning {N_STEPS} steps")
-        tr = f(Scaler(path, lim, dt=DT, lookahead_points=la), law, N_STEPS)
-        s = jax.tree.map(np.asarray, tr.samples)
-        runs[name] = dict(t=s.t, u=s.u, du=s.du, ddu=s.ddu, dddu=s.dddu, dq=s.dq, ddq=s.ddq, dddq=s.dddq,
-                          bounds=s.bounds)
+    sim = jax.jit(simulate, static_argnums=(2,))
+    lim = rp_limits()
+    runs, metrics, configs = {}, {}, {}
+    for i, name in enumerate(SCENARIOS, start=1):
+        t0 = time.perf_counter()
+        cl, law, n = paper_scenario(name)
+        configs[name] = cl
+        sig, m = sim(cl, law, n)
+        runs[name], metrics[name] = _np(sig), _np(m)
+        progress(f"[{i}/5] {TITLES[name]}: path error {float(m.error_curve):.3e} m, "
+                 f"traversal {float(m.traversal_time):.3f} s ({time.perf_counter() - t0:.1f} s)")
+    unsat = {}
+    for name in ("uncertain", "noise"):
+        sig, m = sim(_unsaturated(configs[name]), law, n)
+        unsat[name] = (_np(sig), _np(m))
+    progress("      unsaturated plants of (d), (e) done")
+    # Sensitivity of (c) to the control period, and of (e) to the noise level (no recompiles).
+    periods = {}
+    for T in (1e-3, 2e-3, 4e-3):
+        cl = configs["full"]
+        cl = dataclasses.replace(cl, scaler=dataclasses.replace(cl.scaler, dt=T))
+        periods[T] = _np(sim(cl, law, n)[1])
+    noises = {s: _np(sim(with_noise(configs["noise"], s), law, n)[1]) for s in (5e-4, 1e-3, 2e-3, 4e-3)}
+    progress("      control-period and noise sweeps done")
+    cont = _np(sim(dataclasses.replace(configs["full"], discrete_rate=False), law, n)[1])
+    progress("      (c) with the continuous torque-rate rows (31) done")
 
-    rows = []
-    for name, r in runs.items():
-        t_end = float(r["t"][np.argmax(r["u"] >= path.u_end - 1e-9)])
-        rows.append((name, t_end, _violation(r["dq"], lim.qd), _violation(r["ddq"], lim.qdd),
-                     _violation(r["dddq"], lim.qddd), float(r["u"][-1] - path.u_end)))
+    _figures(plt, out_dir, runs, unsat, lim)
+    lines = _report(runs, metrics, unsat, periods, noises, cont)
+    report = out_dir / "report.md"
+    report.write_text("\n".join(lines))
+    return report
 
-    fig, ax = plt.subplots(3, 2, figsize=(12, 10), sharex=True)
-    colors = {"direct": "tab:gray", "scaled": "tab:orange", "scaled + look-ahead": "tab:blue"}
-    for name, r in runs.items():
-        for j, (key, lim_, lab) in enumerate((("dq", lim.qd, "q̇"), ("ddq", lim.qdd, "q̈"),
-                                               ("dddq", lim.qddd, "q⃛"))):
-            y = r[key]
-            tt = r["t"][: len(y)]
-            for k in range(2):
-                ax[j, k].plot(tt, y[:, k], color=colors[name], lw=1, label=name)
-                ax[j, k].axhline(float(lim_.hi[k]), color="k", ls="--", lw=0.8)
-                ax[j, k].axhline(float(lim_.lo[k]), color="k", ls="--", lw=0.8)
-                ax[j, k].set_ylabel(f"{lab}{k + 1}")
-                lo, hi = float(lim_.lo[k]), float(lim_.hi[k])
-                ax[j, k].set_ylim(lo - 0.6 * (hi - lo), hi + 0.6 * (hi - lo))
-    ax[0, 0].legend(loc="upper right", fontsize=8)
-    ax[2, 0].set_xlabel("t [s]")
-    ax[2, 1].set_xlabel("t [s]")
-    fig.suptitle("RP robot, path (41), time law (42): joint velocity, acceleration, jerk vs limits (dashed)")
+
+def _fmt(x, spec=".3g"):
+    return format(float(x), spec)
+
+
+def _moving(r) -> float:
+    """Largest path error while u_d still moves (before the reference stops at the path end)."""
+    return float(np.max(np.where(r.u_d < 2 * np.pi - 1e-9, r.error_curve, 0.0)))
+
+
+def _report(runs, metrics, unsat, periods, noises, cont) -> list[str]:
+    lines = [
+        "# jaxscale demo: the paper's §V in closed loop (RP manipulator)",
+        "",
+        "Produced by `jaxscale demo`. Path (41) (tool on the ellipse 0.4 cos u, 0.8 sin u), time law",
+        "(42) (third piece corrected to t + 1; u_d stops at 2π at t = 4.523 s), limits of §V on both",
+        "joints: τ ∈ [−20, 20], τ̇ ∈ [−300, 300], q̇ ∈ [−0.8, 2.5], q̈ ∈ [−8, 10], q⃛ ∈ [−110, 180].",
+        f"Inverse-dynamics controller (20), K_p = (800, 2500), K_v = (20, 30). Control period T = {DT * 1e3:g} ms;",
+        "the plant (MJX forward dynamics) is integrated by RK4 with two 0.5 ms sub-steps; the applied",
+        "torque is held over the period, clipped to ±20 and, in (c)–(e), rate-limited to ±300 N·m/s.",
+        "Coulomb friction is V₂·tanh(q̇/ε), ε = 0.05, in the plant and in the models. float64.",
+        "",
+        "Path error: the tool's distance from the reference *curve* (the ellipse), the paper's measure,",
+        "as a maximum over the traversal (u < 2π) and over the part where u_d still moves (t < 4.523 s),",
+        "and the tool's distance from the moving set-point FK(q_d) (which also counts lag along the",
+        "path). The stop at the path end is reported separately: u_d's velocity jumps from 1.5 to 0",
+        "there, which the paper's figures do not show. 'u overshoot': max u − 2π (the path continues",
+        "beyond u = 2π, so a scaler that cannot brake in time overshoots it). Violations: largest",
+        "excess over a limit as a fraction of its range, for the set-point's q̇, q̈, q⃛ and the commanded τ and",
+        "τ̇ = (τ_k − τ_{k−1})/T; 'clipped': periods in which the plant changed the commanded torque by",
+        "more than 1e-4 of its range.",
+        "",
+        "| scenario | path error [m] | paper [m] | while u_d moves [m] | to moving point [m] | at the stop [m] "
+        "| traversal [s] | u overshoot | q̇ | q̈ | q⃛ | τ | τ̇ | clipped |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in SCENARIOS:
+        m, r = metrics[name], runs[name]
+        paper = PAPER_ERRORS.get(name)
+        moving = _moving(r)
+        lines.append(
+            f"| {TITLES[name]} | {_fmt(m.error_curve, '.3e')} | {'—' if paper is None else format(paper, '.3e')} "
+            f"| {moving:.3e} | {_fmt(m.error_point, '.3e')} | {_fmt(m.error_stop, '.3e')} "
+            f"| {_fmt(m.traversal_time, '.3f')} | {float(np.max(r.u) - 2 * np.pi):.2g} "
+            f"| {_fmt(m.viol_qd)} | {_fmt(m.viol_qdd)} | {_fmt(m.viol_qddd)} | {_fmt(m.viol_tau)} "
+            f"| {_fmt(m.viol_taud)} | {int(m.clipped)} |")
+    ud, un = unsat["uncertain"][1], unsat["noise"][1]
+    a, b, c = (metrics[k] for k in ("direct", "gf_only", "full"))
+    lines += [
+        "",
+        "In (a) the jerk of the set-point is from the time law's polynomials; u̇_d's jumps at 1.5 s and 3 s",
+        "are impulses in ü_d that no column can show. The q⃛ columns of (b) are 0 because (b) has no jerk",
+        "limit (its jerk is unbounded: bang-bang torques).",
+        "",
+        "## What the runs show",
+        "",
+        "- **(a)** The commanded torques jump at every discontinuity of (42) (Fig. 4a) and reach",
+        f"  {np.abs(runs['direct'].tau_cmd).max():.0f} N·m; the plant clips them during {int(a.clipped)} periods",
+        f"  and the tool leaves the ellipse by {_fmt(a.error_curve, '.3e')} m (paper: 8.557e-3 m). At the path",
+        f"  end the abrupt stop throws the tool {_fmt(a.error_stop, '.3g')} m off the path.",
+        f"- **(b)** With torque limits only, the scaler keeps τ inside ±20 (excess {_fmt(b.viol_tau)}) but",
+        "  its torques are bang-bang (Fig. 4b): τ̇ of the commanded torque reaches",
+        f"  {np.abs(runs['gf_only'].dtau_cmd[1:]).max():.3g} N·m/s. Path error {_moving(runs['gf_only']):.3e} m while",
+        "  u_d moves (paper: 4.698e-4 m). Without a look-ahead it cannot brake in time for the stop",
+        f"  at 2π: it overshoots u = 2π by {float(np.max(runs['gf_only'].u) - 2 * np.pi):.2g} and brakes",
+        f"  bang-bang there (path error {_fmt(b.error_curve, '.3e')} m in the last samples before 2π).",
+        f"- **(c)** All five limits hold in closed loop: the plant never clips (τ excess {_fmt(c.viol_tau)},",
+        f"  τ̇ excess {_fmt(c.viol_taud)} of the range), the torques are continuous (Fig. 6), u̇, ü, u⃛ stay",
+        f"  within R±, S±, U± (Fig. 5). Path error {_fmt(c.error_curve, '.3e')} m (paper: 5.643e-4 m); the",
+        f"  traversal takes {_fmt(c.traversal_time, '.3f')} s, {_fmt(c.delay, '.3f')} s more than u_d.",
+        "- **(d)** The controller and the bounds use the wrong model (plant 20 % heavier, no viscous",
+        "  friction, half the Coulomb friction): tracking is worse, but the commanded torque is the one",
+        f"  the bounds describe, so τ and τ̇ stay within limits (excess {_fmt(metrics['uncertain'].viol_tau)},",
+        f"  {_fmt(metrics['uncertain'].viol_taud)}; clipped {int(metrics['uncertain'].clipped)} periods). With and",
+        f"  without the plant's saturation the path errors are {_fmt(metrics['uncertain'].error_curve, '.3e')} and",
+        f"  {_fmt(ud.error_curve, '.3e')} m (Fig. 7c: the two curves coincide when no limit is violated).",
+        f"- **(e)** White noise of σ = {NOISE_STD:g} on the measured velocities; q̈ from a 50 Hz low-pass",
+        "  filter and a backward difference. The bounds become noisy (Fig. 9a–b); τ̇ exceeds its",
+        f"  limit by up to {_fmt(metrics['noise'].viol_taud)} of its range in {int(metrics['noise'].clipped)} periods,",
+        f"  τ by {_fmt(metrics['noise'].viol_tau)}; path error {_fmt(metrics['noise'].error_curve, '.3e')} m with",
+        f"  saturation, {_fmt(un.error_curve, '.3e')} m without: same order, as in the paper's Fig. 9d.",
+        "",
+        "## Where we differ from the paper, and why",
+        "",
+        "- **(c) is 7× smaller than the paper's 5.643e-4 m** (and (b) than its 4.698e-4 m), while (a),",
+        "  dominated by saturation, agrees within ~10 %. With the model exact and every limit met, the",
+        "  remaining error comes only from sampling: the torque is held over T while q̈_d keeps",
+        "  changing. It grows with the control period (table below); the paper does not give its",
+        "  period or integration scheme, so we do not match it by choosing one.",
+        "",
+        "| control period T | (c) path error [m] | to moving point [m] | τ excess | τ̇ excess |",
+        "|---|---|---|---|---|",
+    ]
+    for T, m in periods.items():
+        lines.append(f"| {T * 1e3:g} ms | {_fmt(m.error_curve, '.3e')} | {_fmt(m.error_point, '.3e')} "
+                     f"| {_fmt(m.viol_tau)} | {_fmt(m.viol_taud)} |")
+    lines += [
+        "",
+        "- **Torque-rate rows.** The paper's (31) bounds the continuous derivative of the control law.",
+        "  The actuator sees the discrete increment (τ_k − τ_{k−1})/T, and with position feedback the two",
+        "  differ by about K_p·q̈·T (the set-point and the measurement are half a period apart). Run (c)",
+        f"  with the continuous rows: τ̇ excess {_fmt(cont.viol_taud)} of the range,",
+        f"  {int(cont.clipped)} clipped periods;",
+        "  the closed loop therefore uses the discrete row τ̇⁻ ≤ (a1·(ü_k + T·u⃛) + a2 − τ_{k−1})/T ≤ τ̇⁺",
+        "  (`Measurement.tau_prev`), which is exact to first order.",
+        "- **Noise level.** The paper does not state it. The violations of (e) grow with σ:",
+        "",
+        "| σ (velocity noise) | path error [m] | τ excess | τ̇ excess | clipped periods |",
+        "|---|---|---|---|---|",
+    ]
+    for s, m in noises.items():
+        lines.append(f"| {s:g} | {_fmt(m.error_curve, '.3e')} | {_fmt(m.viol_tau)} | {_fmt(m.viol_taud)} "
+                     f"| {int(m.clipped)} |")
+    lines += [
+        "",
+        "## Figures",
+        "",
+        "Fig. 4 — commanded torques of (a) and (b):",
+        "",
+        "![fig4](fig4_torques.png)",
+        "",
+        "Fig. 5 — (c): u against u_d, and u̇, ü, u⃛ against their online bounds:",
+        "",
+        "![fig5](fig5_filter.png)",
+        "",
+        "Fig. 6 — (c): set-point joint velocity, acceleration, jerk, commanded τ and τ̇ against limits:",
+        "",
+        "![fig6](fig6_joints.png)",
+        "",
+        "Fig. 7 — (d): τ, τ̇, and the path error with and without the plant's saturation:",
+        "",
+        "![fig7](fig7_uncertain.png)",
+        "",
+        "Fig. 8 — (e): measured velocities and estimated accelerations against the limits:",
+        "",
+        "![fig8](fig8_measurements.png)",
+        "",
+        "Fig. 9 — (e): ü and u⃛ against their noisy bounds, τ, and the path error with and without",
+        "saturation:",
+        "",
+        "![fig9](fig9_noise.png)",
+        "",
+    ]
+    return lines
+
+
+def _limits_lines(ax, lim, k):
+    ax.axhline(float(lim.hi[k]), color="k", ls="--", lw=0.8)
+    ax.axhline(float(lim.lo[k]), color="k", ls="--", lw=0.8)
+
+
+def _figures(plt, out_dir, runs, unsat, lim):
+    a, b, c, d, e = (runs[k] for k in SCENARIOS)
+
+    fig, ax = plt.subplots(2, 2, figsize=(12, 6), sharex=True)
+    for col, (r, title) in enumerate(((a, TITLES["direct"]), (b, TITLES["gf_only"]))):
+        for k in range(2):
+            ax[k, col].plot(r.t, r.tau_cmd[:, k], lw=0.8, color="tab:gray", label="commanded")
+            ax[k, col].plot(r.t, r.tau[:, k], lw=1.0, color="tab:blue", label="applied")
+            _limits_lines(ax[k, col], lim.tau, k)
+            ax[k, col].set_ylim(-45, 45)
+            ax[k, col].set_xlim(0, 5.0)
+            ax[k, col].set_ylabel(f"τ{k + 1} [N·m | N]")
+        ax[0, col].set_title(title)
+        ax[1, col].set_xlabel("t [s]")
+    ax[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out_dir / "joints.png", dpi=110)
+    fig.savefig(out_dir / "fig4_torques.png", dpi=100)
     plt.close(fig)
 
-    r = runs["scaled + look-ahead"]
-    b = r["bounds"]
     fig, ax = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
-    ax[0].plot(runs["direct"]["t"], runs["direct"]["u"], color="tab:gray", label="u_d (42)")
-    ax[0].plot(r["t"], r["u"], color="tab:blue", label="u (scaled + look-ahead)")
-    ax[0].plot(runs["scaled"]["t"], runs["scaled"]["u"], color="tab:orange", ls=":", label="u (scaled)")
+    ax[0].plot(c.t, c.u_d, "k--", lw=1, label="u_d")
+    ax[0].plot(c.t, c.u, color="tab:blue", label="u")
     ax[0].set_ylabel("u")
     ax[0].legend(fontsize=8)
-    for i, (key, lo, hi, lab) in enumerate((("du", b.du_min, b.du_max, "u̇"), ("ddu", b.ddu_min, b.ddu_max, "ü"),
-                                             ("dddu", b.dddu_min, b.dddu_max, "u⃛")), start=1):
-        ax[i].plot(r["t"], r[key], color="tab:blue", lw=1, label=lab)
-        ax[i].plot(r["t"], hi, color="tab:red", lw=0.8, label="upper bound")
-        ax[i].plot(r["t"], lo, color="tab:green", lw=0.8, label="lower bound")
+    bb = c.bounds
+    for i, (x, lo, hi, lab) in enumerate(((c.du, bb.du_min, bb.du_max, "u̇"), (c.ddu, bb.ddu_min, bb.ddu_max, "ü"),
+                                           (c.dddu, bb.dddu_min, bb.dddu_max, "u⃛")), start=1):
+        ax[i].plot(c.t, x, color="tab:blue", lw=1, label=lab)
+        ax[i].plot(c.t, hi, ":", color="tab:red", lw=1, label="upper bound")
+        ax[i].plot(c.t, lo, ":", color="tab:green", lw=1, label="lower bound")
+        span = np.max(np.abs(x))
+        ax[i].set_ylim(-1.6 * span, 1.6 * span)
         ax[i].set_ylabel(lab)
         ax[i].legend(fontsize=8, loc="upper right")
     ax[3].set_xlabel("t [s]")
-    fig.suptitle("Scaler with look-ahead: u̇, ü, u⃛ against their online bounds R±, S±, U±")
+    fig.suptitle(TITLES["full"] + ": the filter's output against its online bounds (cf. Fig. 5)")
     fig.tight_layout()
-    fig.savefig(out_dir / "bounds.png", dpi=110)
+    fig.savefig(out_dir / "fig5_filter.png", dpi=100)
     plt.close(fig)
 
-    lines = [
-        "# jaxscale demo: the paper's RP problem with kinematic limits",
-        "",
-        "Path (41) (tool on the ellipse 0.4 cos u, 0.8 sin u), time law (42) (third piece",
-        "corrected to t + 1), limits of §V on both joints: q̇ ∈ [−0.8, 2.5], q̈ ∈ [−8, 10],",
-        f"q⃛ ∈ [−110, 180]. Control period T = {DT * 1e3:g} ms, float64. Produced by `jaxscale demo`.",
-        "",
-        "Violations are the largest excess over a limit as a fraction of the limit's range",
-        "(0 = met). For the unscaled law the jerk is from third differences of the samples",
-        "(u̇_d and ü_d jump, so the true jerk is unbounded).",
-        "",
-        "| run | time to reach u = 2π [s] | q̇ violation | q̈ violation | q⃛ violation | final u − 2π |",
-        "|---|---|---|---|---|---|",
-    ]
-    for name, t_end, v1, v2, v3, over in rows:
-        lines.append(f"| {name} | {t_end:.3f} | {v1:.3g} | {v2:.3g} | {v3:.3g} | {over:.3g} |")
-    lines += [
-        "",
-        "The scaler as in the paper evaluates R⁺ at the current u only; along this path R⁺",
-        "drops quickly (θ̇₁ = f'₁ u̇ with f'₁ = ab/r² rising from 0.5 to 2 as the tool nears the",
-        "minor axis), faster than the filter can brake, so q̇₁ overshoots its limit briefly.",
-        "For the same reason it cannot stop exactly at the path end: u_d stops abruptly at 2π,",
-        "and the braking authority S⁻ shrinks while it brakes, so u overshoots 2π (last column).",
-        "The look-ahead (16 preview points over 0.5 s, the path end counting as a velocity",
-        "bound of 0) lowers R⁺ in time: every limit is met and u stops exactly at 2π, at the",
-        "price of a later arrival.",
-        "",
-        "![joints](joints.png)",
-        "",
-        "![bounds](bounds.png)",
-        "",
-    ]
-    report = out_dir / "report.md"
-    report.write_text("\n".join(lines))
-    for name, t_end, v1, v2, v3, _ in rows:
-        progress(f"  {name:22s} T={t_end:.3f} s  violations: q̇ {v1:.3g}  q̈ {v2:.3g}  q⃛ {v3:.3g}")
-    return report
+    fig, ax = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
+    rows = (("dq_d", lim.qd, "q̇"), ("ddq_d", lim.qdd, "q̈"), ("dddq_d", lim.qddd, "q⃛"),
+            ("tau_cmd", lim.tau, "τ"), ("dtau_cmd", lim.taud, "τ̇"))
+    for j, (key, lj, lab) in enumerate(rows):
+        y = getattr(c, key)
+        for k in range(2):
+            t, yy = (c.t[1:], y[1:, k]) if key == "dtau_cmd" else (c.t, y[:, k])
+            ax[j, k].plot(t, yy, lw=1, color="tab:blue")
+            _limits_lines(ax[j, k], lj, k)
+            ax[j, k].set_ylabel(f"{lab}{k + 1}")
+    ax[4, 0].set_xlabel("t [s]")
+    ax[4, 1].set_xlabel("t [s]")
+    fig.suptitle(TITLES["full"] + ": joint signals against the limits (dashed; cf. Fig. 6)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig6_joints.png", dpi=100)
+    plt.close(fig)
+
+    def err_panel(axis, r, ru, title):
+        axis.plot(r.t, r.error_curve * 1e3, color="tab:blue", lw=1, label="with saturation")
+        axis.plot(ru.t, ru.error_curve * 1e3, "--", color="tab:orange", lw=1, label="without saturation")
+        axis.set_xlim(0, float(r.t[np.argmax(r.u >= 2 * np.pi - 1e-9)]))
+        axis.set_ylabel("path error [mm]")
+        axis.set_title(title, fontsize=9)
+        axis.legend(fontsize=8)
+
+    fig, ax = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
+    for k in range(2):
+        ax[0].plot(d.t, d.tau_cmd[:, k], lw=1, label=f"τ{k + 1}")
+        ax[1].plot(d.t[1:], d.dtau_cmd[1:, k], lw=1, label=f"τ̇{k + 1}")
+    for i, lj in ((0, lim.tau), (1, lim.taud)):
+        _limits_lines(ax[i], lj, 0)
+        ax[i].legend(fontsize=8)
+    ax[0].set_ylabel("τ (commanded)")
+    ax[1].set_ylabel("τ̇ (commanded)")
+    err_panel(ax[2], d, unsat["uncertain"][0], "path error during the traversal")
+    ax[2].set_xlabel("t [s]")
+    fig.suptitle(TITLES["uncertain"] + " (cf. Fig. 7)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig7_uncertain.png", dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(2, 2, figsize=(12, 6), sharex=True)
+    for k in range(2):
+        ax[0, k].plot(e.t, e.dq_meas[:, k], lw=0.6, color="tab:blue", label="measured")
+        ax[0, k].plot(e.t, e.dq[:, k], lw=0.8, color="k", label="true")
+        _limits_lines(ax[0, k], lim.qd, k)
+        ax[0, k].set_ylabel(f"q̇{k + 1}")
+        ax[1, k].plot(e.t, e.ddq_est[:, k], lw=0.6, color="tab:blue", label="estimated")
+        _limits_lines(ax[1, k], lim.qdd, k)
+        ax[1, k].set_ylabel(f"q̈{k + 1} (estimated)")
+        ax[1, k].set_xlabel("t [s]")
+    ax[0, 0].legend(fontsize=8)
+    fig.suptitle(TITLES["noise"] + ": measurements (cf. Fig. 8)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig8_measurements.png", dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(4, 1, figsize=(10, 12), sharex=True)
+    bb = e.bounds
+    for i, (x, lo, hi, lab) in enumerate(((e.ddu, bb.ddu_min, bb.ddu_max, "ü"),
+                                           (e.dddu, bb.dddu_min, bb.dddu_max, "u⃛"))):
+        ax[i].plot(e.t, x, color="tab:blue", lw=0.8, label=lab)
+        ax[i].plot(e.t, hi, ":", color="tab:red", lw=0.8, label="upper bound")
+        ax[i].plot(e.t, lo, ":", color="tab:green", lw=0.8, label="lower bound")
+        span = np.max(np.abs(x))
+        ax[i].set_ylim(-1.6 * span, 1.6 * span)
+        ax[i].set_ylabel(lab)
+        ax[i].legend(fontsize=8, loc="upper right")
+    for k in range(2):
+        ax[2].plot(e.t, e.tau[:, k], lw=0.8, label=f"τ{k + 1} applied")
+    _limits_lines(ax[2], lim.tau, 0)
+    ax[2].set_ylabel("τ")
+    ax[2].legend(fontsize=8)
+    err_panel(ax[3], e, unsat["noise"][0], "path error during the traversal")
+    ax[3].set_xlabel("t [s]")
+    fig.suptitle(TITLES["noise"] + " (cf. Fig. 9)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig9_noise.png", dpi=100)
+    plt.close(fig)

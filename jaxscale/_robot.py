@@ -72,14 +72,31 @@ class SpeedTerms(NamedTuple):
     b: Array
 
 
-class Measurement(NamedTuple):
-    """Controller mode: measured q, q̇, estimated q̈, and the IDC gains (FORMULATION §3)."""
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """Controller mode: measured q, q̇, estimated q̈ and the controller's gains (FORMULATION §3).
+
+    ``feedforward=False``: the inverse-dynamics controller (20), whose model terms are
+    evaluated at the measured state. ``True``: the feedforward controller with position and
+    velocity feedback (FCPV), whose model terms are evaluated on the reference.
+    ``tau_prev``: the torque commanded one period earlier. When given (and the scaler is
+    predictive), the torque-rate limit becomes the discrete row
+    τ̇⁻ ≤ (τ_k − τ_{k−1})/T ≤ τ̇⁺ with τ_k = a1·(ü_k + T·u⃛) + a2 at the predicted state, which
+    is what a rate-limited actuator sees; otherwise the continuous form (31) is used.
+    """
 
     q: Array
     dq: Array
     ddq: Array
     kp: Array
     kv: Array
+    feedforward: bool = False
+    tau_prev: Array | None = None
+
+
+jax.tree_util.register_dataclass(
+    Measurement, data_fields=["q", "dq", "ddq", "kp", "kv", "tau_prev"], meta_fields=["feedforward"]
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +107,7 @@ class Robot:
     coulomb: Array  # V₂ per dof
     eps: Array  # smoothing velocity of the Coulomb term
     n_dof: int
+    tool_site: int = -1  # id of the MJCF site named "tool" (−1: none)
 
     def inverse_dynamics(self, q, dq, ddq) -> Array:
         """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
@@ -97,6 +115,19 @@ class Robot:
         d = d.replace(qpos=q, qvel=dq, qacc=ddq)
         d = mjx.inverse(self.model, d)
         return d.qfrc_inverse + self.coulomb * jnp.tanh(dq / self.eps)
+
+    def forward_dynamics(self, q, dq, tau) -> Array:
+        """q̈ = FD(q, q̇, τ) by ``mjx.forward`` (the inverse of :meth:`inverse_dynamics`)."""
+        d = mjx.make_data(self.model)
+        d = d.replace(qpos=q, qvel=dq, qfrc_applied=tau - self.coulomb * jnp.tanh(dq / self.eps))
+        return mjx.forward(self.model, d).qacc
+
+    def tool_position(self, q) -> Array:
+        """World position of the site named "tool" (forward kinematics by ``mjx.kinematics``)."""
+        if self.tool_site < 0:
+            raise ValueError("robot: the MJCF has no site named 'tool'")
+        d = mjx.kinematics(self.model, mjx.make_data(self.model).replace(qpos=q))
+        return d.site_xpos[self.tool_site]
 
     def torque_rate(self, q, dq, ddq, dddq) -> tuple[Array, Array]:
         """(τ, τ̇) with τ̇ = d/dt ID along (q̇, q̈, q⃛), by one ``jax.jvp``."""
@@ -112,15 +143,15 @@ class Robot:
         qdd0 = d.f2 * du_**2
         qddd0 = d.f3 * du_**3 + 3.0 * d.f2 * du_ * ddu_
         qdd_d = qdd0 + d.f1 * ddu_
-        if measurement is None:  # robot on the path: q = q_d, q̇ = q̇_d, q̈ = q̈_d, e = 0
-            q, dq, ddq = d.f, d.f1 * du_, qdd_d
-            fb_a = fb_b = 0.0
-        else:
+        q, dq, ddq = d.f, d.f1 * du_, qdd_d  # model terms on the path (model-based, FCPV)
+        fb_a = fb_b = 0.0
+        if measurement is not None:
             m = measurement
-            q, dq, ddq = m.q, m.dq, m.ddq
-            e, de, dde = d.f - q, d.f1 * du_ - dq, qdd_d - ddq
+            e, de, dde = d.f - m.q, d.f1 * du_ - m.dq, qdd_d - m.ddq
             fb_a = m.kp * e + m.kv * de
             fb_b = m.kp * de + m.kv * dde
+            if not m.feedforward:  # IDC: the model terms at the measured state
+                q, dq, ddq = m.q, m.dq, m.ddq
         a2, a1 = jax.jvp(lambda a: self.inverse_dynamics(q, dq, a), (qdd0,), (d.f1,))
         if not rate:
             return TorqueTerms(a1, a2 + fb_a, jnp.zeros_like(a2))
@@ -155,7 +186,25 @@ class Robot:
         return acc, jerk, t
 
 
-jax.tree_util.register_dataclass(Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof"])
+jax.tree_util.register_dataclass(
+    Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof", "tool_site"]
+)
+
+
+def perturb_robot(robot: Robot, *, mass=1.0, inertia=1.0, damping=1.0, coulomb=1.0) -> Robot:
+    """A copy of ``robot`` with scaled parameters (model error, Monte-Carlo studies).
+
+    mass, inertia: factors on each body's mass and principal inertias (scalars or one per
+    body, world body included); damping, coulomb: factors on V₁, V₂ (scalars or one per dof).
+    Traced values are fine: perturbed models batch with ``vmap`` without recompiling.
+    """
+    m = robot.model
+    model = m.replace(
+        body_mass=m.body_mass * jnp.asarray(mass),
+        body_inertia=m.body_inertia * jnp.reshape(jnp.asarray(inertia), (-1, 1)),
+        dof_damping=m.dof_damping * jnp.asarray(damping),
+    )
+    return dataclasses.replace(robot, model=model, coulomb=robot.coulomb * jnp.asarray(coulomb))
 
 
 def _parse(src: str) -> mujoco.MjModel:
@@ -196,8 +245,9 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05) -> Robot:
     if not eps > 0:
         raise ValueError(f"eps: must be > 0, got {eps}")
     coulomb = np.array(m.dof_frictionloss)
+    tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
     model = mjx.put_model(_prepare(m), impl="jax")
-    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv))
+    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool))
 
 
 def mj_model(robot_src: str | pathlib.Path) -> mujoco.MjModel:

@@ -136,21 +136,43 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     """Bounds estimator at the state (u, u̇, ü): (BoundsReport, PathDerivatives, extras).
 
     Velocity and acceleration rows are taken at the predicted next state when
-    ``scaler.predictive`` (and no measurement is given); jerk rows always at the current
-    state, where the jerk is applied.
+    ``scaler.predictive``; jerk rows always at the current state, where the jerk is applied.
+    In controller mode (``measurement`` given) the predicted rows keep the measurement:
+    they describe the torque the controller commands at t_k for the set-point u_{k+1}
+    (see :mod:`jaxscale._simulate`).
     """
+    discrete = (scaler.predictive and measurement is not None and measurement.tau_prev is not None
+                and scaler.robot is not None and scaler.limits.taud is not None)
     d = path_derivatives(scaler.path, u)
-    vel, acc, jerk, extra = _levels(scaler, d, du, ddu, measurement)
+    vel, acc, jerk, extra = _levels(scaler, d, du, ddu, measurement, rate=not discrete)
     d_vel = d  # path derivatives where the velocity and acceleration rows are taken
-    if scaler.predictive and measurement is None:
+    if scaler.predictive:
         T = scaler.dt
         d_vel = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
-        vel, acc, _, _ = _levels(scaler, d_vel, du + T * ddu, ddu, None, rate=False)
+        du_p = du + T * ddu
+        vel, acc, _, pred = _levels(scaler, d_vel, du_p, ddu, measurement, rate=False)
+
+        # u̇_{k+1} = u̇ + T·ü + T/2·(ü_{k+1} − ü) depends on ü_{k+1}, the variable these rows
+        # bound: linearise each row's d in it (∂d/∂u̇ by one jvp), so the rows are exact to
+        # first order even when the jerk is large (as with torque-only limits).
+        def acc_d(v):
+            _, acc_v, _, pred_v = _levels(scaler, d_vel, v, ddu, measurement, rate=False)
+            return [r.d for r in acc_v], (pred_v.a2 if discrete else None)
+
+        _, (dd, da2) = jax.jvp(acc_d, (du_p,), (jnp.ones_like(du_p),))
+        h = 0.5 * T
+        acc = [r._replace(c=r.c + h * g, d=r.d - h * g * ddu[..., None]) for r, g in zip(acc, dd, strict=True)]
+        if discrete:
+            # (τ_k − τ_{k−1})/T with τ_k = a1·(ü_k + T·u⃛) + a2(u̇_p + T²/2·u⃛), linear in u⃛
+            taud = scaler.limits.taud
+            c = pred.a1 + h * da2
+            d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
+            jerk = jerk + [_bounds.Rows(_bounds.Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]
     report = _bounds.estimate(vel, acc, jerk)
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max)
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
-        report = _lookahead(scaler, u, du, report)
+        report = _lookahead(scaler, u, du, ddu, report)
     # Safe behaviour on an empty acceleration interval: apply the smaller of the crossed
     # bounds to both sides (decelerate as much as the crossed rows allow).
     b = report.bounds
@@ -206,26 +228,40 @@ def _brake_distance(v, w, A, J):
     """Distance of the minimum-time jerk-limited velocity change v → w ≤ v, a = 0 at ends."""
     x = jnp.maximum(v - w, 0.0)
     plateau = x >= A * A / J
-    t = jnp.where(plateau, x / A + A / J, 2.0 * jnp.sqrt(jnp.where(plateau, 0.0, x) / J))
+    ramp = (x > 0) & ~plateau
+    t_ramp = jnp.where(ramp, 2.0 * jnp.sqrt(jnp.where(ramp, x, 1.0) / J), 0.0)  # finite derivatives
+    t = jnp.where(plateau, x / A + A / J, t_ramp)
     return 0.5 * (v + w) * t
 
 
 def _max_speed_to_brake(w, delta, A, J, iters: int = 30):
-    """Largest v with _brake_distance(v, w) ≤ delta (bisection; the distance is monotone)."""
-    hi = w + jnp.sqrt(2.0 * A * delta) + 2.0 * jnp.cbrt(J * delta * delta) + A * A / J
-    lo = w
+    """Largest v with _brake_distance(v, w) ≤ delta (bisection; the distance is monotone in v).
+
+    The bisection runs on stop-gradient values; the gradient is the implicit one of
+    D(v, w; A, J) = delta at the root (one Newton step that leaves the value unchanged), and
+    dv = dw where the root is v = w (delta = 0, where D's derivative in v is infinite).
+    """
+    sg = lax.stop_gradient
+    w0, d0, A0, J0 = sg(w), sg(delta), sg(A), sg(J)
+    d_pos = jnp.maximum(d0, 0.0)
+    hi = w0 + jnp.sqrt(2.0 * A0 * d_pos) + 2.0 * jnp.cbrt(J0 * d_pos * d_pos) + A0 * A0 / J0
 
     def body(_, c):
         l, h = c
         m = 0.5 * (l + h)
-        ok = _brake_distance(m, w, A, J) <= delta
+        ok = _brake_distance(m, w0, A0, J0) <= d0
         return jnp.where(ok, m, l), jnp.where(ok, h, m)
 
-    lo, _ = lax.fori_loop(0, iters, body, (lo, hi))
-    return lo
+    v0, _ = lax.fori_loop(0, iters, body, (w0, hi))
+    active = v0 - w0 > 1e-9 * jnp.maximum(1.0, w0)
+    v_eval = jnp.where(active, v0, w0 + 1.0)  # keeps D's derivatives finite where unused
+    g = _brake_distance(v_eval, w, A, J) - delta
+    _, g_v = jax.jvp(lambda v: _brake_distance(v, w0, A0, J0), (v_eval,), (jnp.ones_like(v_eval),))
+    newton = v0 - (g - sg(g)) / jnp.where(active, g_v, 1.0)
+    return jnp.where(active, newton, v0 + (w - w0))
 
 
-def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
+def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport) -> BoundsReport:
     """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
 
     The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N
@@ -237,14 +273,24 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
     brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
     the symmetric jerk-limited velocity change; R⁺ is lowered to the largest v that brakes
     to every w_i within u_i − u.
+
+    A positive acceleration ü cannot be removed at once: braking can only start after the
+    ramp ü → 0 (t₀ = ü/J), over which u advances by s₀ = u̇t₀ + üt₀²/2. The braking
+    distances are therefore measured from u + s₀, and the bound at u + s₀ itself is one more
+    preview point: the filter's velocity guard assumes a constant R⁺, so a falling R⁺ is
+    handed to it at the value it will have when braking can begin.
     """
     n = scaler.lookahead_points
     b = report.bounds
     u_end = jnp.asarray(scaler.path.u_end, u.dtype)
-    frac = jnp.arange(1, n + 1, dtype=u.dtype) / n
-    delta = jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
+    tiny = jnp.asarray(1e-6, u.dtype)
+    J_now = jnp.maximum(scaler.lookahead_safety * -b.dddu_min, tiny)
+    t0 = jnp.maximum(ddu, 0.0) / J_now
+    s0 = jnp.maximum(du, 0.0) * t0 + 0.5 * jnp.maximum(ddu, 0.0) * t0 * t0
+    frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2  # dense near u: a falling bound
+    delta = s0 + jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
     ui = jnp.minimum(u + delta, u_end)
-    delta = ui - u
+    delta = jnp.maximum(ui - u - s0, 0.0)
 
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
@@ -255,7 +301,6 @@ def _lookahead(scaler: Scaler, u, du, report: BoundsReport) -> BoundsReport:
 
     w, s_lo, u_lo = jax.vmap(bounds_at)(ui)
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
-    tiny = jnp.asarray(1e-6, u.dtype)
     A = scaler.lookahead_safety * jnp.minimum(-b.ddu_min, jnp.min(-s_lo))
     J = scaler.lookahead_safety * jnp.minimum(-b.dddu_min, jnp.min(-u_lo))
     A, J = jnp.maximum(A, tiny), jnp.maximum(J, tiny)

@@ -40,6 +40,17 @@ def _scale(args: argparse.Namespace) -> int:
     return 0
 
 
+def _montecarlo(args: argparse.Namespace) -> int:
+    _setup_jax()
+    from . import _montecarlo
+
+    try:
+        return _montecarlo.main(args.study, args.out)
+    except ValueError as err:
+        print(f"jaxscale montecarlo: error: {err}", file=sys.stderr)
+        return 2
+
+
 def _model(args: argparse.Namespace) -> int:
     from ._robot import BUILTIN_MODELS, model_path
 
@@ -60,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("problem")
     p.add_argument("-o", "--output", required=True, help="output .npz")
     p.set_defaults(func=_scale)
+    p = sub.add_parser("montecarlo", help="run a Monte-Carlo study of the closed loop (JSON file)")
+    p.add_argument("study")
+    p.add_argument("--out", default="montecarlo", help="output folder (default: montecarlo)")
+    p.set_defaults(func=_montecarlo)
     p = sub.add_parser("model", help="print the path of a built-in model's MJCF file")
     p.add_argument("name")
     p.set_defaults(func=_model)

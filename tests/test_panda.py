@@ -54,7 +54,7 @@ def test_panda_random_splines_all_five_limits():
     ratio = lambda x, lim: np.max(np.abs(np.asarray(x)) / np.asarray(lim.hi), axis=(1, 2))  # noqa: E731
     # Without the feasibility bound the acceleration interval turns empty or gets S⁻ > 0 at
     # high speed (Coriolis and f''u̇² terms), the filter cannot brake in time, and the joint
-    # velocity overshoots much more (measured 4.8 % on path 0; with the bound, 0.94 %).
+    # velocity overshoots (measured 4.8 % on path 0; with the bound, 9e-5).
     assert ratio(s.dq, LIMITS.qd)[3] > 1.03
     assert ratio(s.dq, LIMITS.qd)[0] < ratio(s.dq, LIMITS.qd)[3] - 0.02
     ok = slice(0, 3)
@@ -65,9 +65,10 @@ def test_panda_random_splines_all_five_limits():
     assert np.all(ratio(s.dddq, LIMITS.qddd)[ok] <= 1 + 1e-4)
     assert np.all(ratio(s.extra.tau, LIMITS.tau)[ok] <= 1 + 1e-4)
     assert np.all(ratio(s.extra.dtau, LIMITS.taud)[ok] <= 1 + 1e-4)
-    # Known gap (issue 3 stays open for it): where R⁺ keeps falling while the torque-rate
-    # limit caps the jerk, the velocity guard lags the bound: measured up to 0.94 % over.
-    assert np.all(ratio(s.dq, LIMITS.qd)[ok] <= 1.015)
+    # R⁺ falls along these paths while the torque rate caps the jerk; the look-ahead hands
+    # the filter the bound at the point where braking can start (measured 8.9e-5 over; it
+    # was 0.94 % before the look-ahead accounted for the acceleration ramp and a falling bound).
+    assert np.all(ratio(s.dq, LIMITS.qd)[ok] <= 1 + 2e-4)
     # τ re-checked with MuJoCo's C inverse dynamics on the sampled q, q̇, q̈ of one path.
     m = js.mj_model("panda7")
     d = mujoco.MjData(m)

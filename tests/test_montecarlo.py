@@ -1,0 +1,84 @@
+"""Monte-Carlo studies: batched = single runs, chunking and sharding do not change results."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+import jaxscale as js
+
+STUDY = js.Study(n_samples=6, seed=3, noise_std=(0.0, 2e-3), axes=(0.9, 1.1), tau_scale=(0.9, 1.1),
+                 n_steps=300, chunk_size=4)
+
+
+@pytest.fixture(scope="module")
+def study_run():
+    return js.run_study(STUDY, shard=False)
+
+
+def test_study_samples_equal_single_simulate_calls(study_run):
+    draws, metrics = study_run
+    single = jax.jit(lambda d: js.run_sample(STUDY, d))
+    for i in range(STUDY.n_samples):
+        m = single(jax.tree.map(lambda x: x[i], draws))
+        for k in m._fields:
+            np.testing.assert_allclose(np.asarray(getattr(m, k)), getattr(metrics, k)[i], rtol=1e-8, atol=1e-12,
+                                       err_msg=k)
+    assert len(set(np.round(metrics.error_curve, 12))) == STUDY.n_samples  # the samples differ
+
+
+def test_draws_are_reproducible_and_independent_of_chunking():
+    a = js.draw(STUDY, 3)
+    b = js.draw(js.Study(**{**STUDY.__dict__, "chunk_size": 2}), 3)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert np.all(np.abs(np.asarray(a.mass) - 1) <= 0.2)
+
+
+def test_bad_study_arguments_are_named(tmp_path):
+    with pytest.raises(ValueError, match="coulomb"):
+        js.Study(coulomb=(1.0, 0.5))
+    with pytest.raises(ValueError, match="n_samples"):
+        js.Study(n_samples=0)
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({"n_sample": 3}))
+    with pytest.raises(ValueError, match="unknown keys"):
+        js.load_study(p)
+
+
+def test_write_study(tmp_path, study_run):
+    draws, metrics = study_run
+    report = js.write_study(STUDY, draws, metrics, tmp_path)
+    text = report.read_text()
+    assert "error_curve" in text and "clipped" in text
+    z = np.load(tmp_path / "metrics.npz")
+    np.testing.assert_array_equal(z["error_curve"], metrics.error_curve)
+
+
+SHARDED = textwrap.dedent("""
+    import os, sys
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4 --xla_cpu_use_fusion_emitters=false"
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxscale as js
+    assert len(jax.devices()) == 4
+    study = js.Study(n_samples=6, seed=3, noise_std=(0.0, 2e-3), axes=(0.9, 1.1), tau_scale=(0.9, 1.1),
+                     n_steps=300, chunk_size=4)
+    _, m = js.run_study(study, shard=True)
+    np.save(sys.argv[1], np.stack([m.error_curve, m.viol_taud, m.traversal_time]))
+""")
+
+
+def test_sharded_over_four_host_devices_equals_unsharded(tmp_path, study_run):
+    out = tmp_path / "sharded.npy"
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    subprocess.run([sys.executable, "-c", SHARDED, str(out)], check=True, env=env, timeout=1200)
+    sharded = np.load(out)
+    _, m = study_run
+    np.testing.assert_allclose(sharded, np.stack([m.error_curve, m.viol_taud, m.traversal_time]), rtol=1e-8, atol=1e-12)
