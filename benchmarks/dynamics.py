@@ -11,7 +11,9 @@ import os
 import statistics
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+from jaxscale._env import set_default_xla_flags  # noqa: E402
+
+set_default_xla_flags()
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)

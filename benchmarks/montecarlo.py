@@ -11,10 +11,11 @@ and a summary of the study's results (clipped samples, path-error percentiles).
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+from jaxscale._env import set_default_xla_flags  # noqa: E402
+
+set_default_xla_flags()
 
 
 def main() -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 
@@ -11,7 +10,9 @@ import time
 def _setup_jax() -> None:
     # Measured on a 2-core CPU: XLA:CPU's fusion emitters make small unbatched kernels
     # ~100x slower to run; the classic emitters are the better default for this workload.
-    os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+    from ._env import set_default_xla_flags
+
+    set_default_xla_flags()
     import jax
 
     jax.config.update("jax_enable_x64", True)

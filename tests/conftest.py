@@ -1,6 +1,7 @@
-import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+from jaxscale._env import set_default_xla_flags  # noqa: E402
+
+set_default_xla_flags()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -62,7 +62,8 @@ def test_write_study(tmp_path, study_run):
 
 SHARDED = textwrap.dedent("""
     import os, sys
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4 --xla_cpu_use_fusion_emitters=false"
+    from jaxscale._env import cpu_fusion_flag
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4 " + cpu_fusion_flag()
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
