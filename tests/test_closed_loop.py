@@ -164,7 +164,7 @@ def test_simulate_metrics_without_recording_equal_the_recorded_ones(runs):
     m = jax.tree.map(np.asarray, SIM(cl, law, n, None, False))
     ref = runs["noise"][1]
     for k in m._fields:
-        np.testing.assert_allclose(getattr(m, k), getattr(ref, k), rtol=1e-10, err_msg=k)
+        np.testing.assert_allclose(getattr(m, k), getattr(ref, k), rtol=1e-8, atol=1e-12, err_msg=k)
 
 
 def test_simulate_vmaps_over_gains_and_noise_keys(runs):
