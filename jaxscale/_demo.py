@@ -232,6 +232,22 @@ def _limits_lines(ax, lim, k):
     ax.axhline(float(lim.lo[k]), color="k", ls="--", lw=0.8)
 
 
+_LABELS = {"du": "u̇", "ddu": "ü", "dddu": "u⃛"}
+
+
+def _bound_panel(axis, r, level: str, lw: float) -> None:
+    """One of u̇, ü, u⃛ (``level``) of run ``r`` against its online lower and upper bounds."""
+    x = getattr(r, level)
+    lab = _LABELS[level]
+    axis.plot(r.t, x, color="tab:blue", lw=lw, label=lab)
+    axis.plot(r.t, getattr(r.bounds, level + "_max"), ":", color="tab:red", lw=lw, label="upper bound")
+    axis.plot(r.t, getattr(r.bounds, level + "_min"), ":", color="tab:green", lw=lw, label="lower bound")
+    span = np.max(np.abs(x))
+    axis.set_ylim(-1.6 * span, 1.6 * span)
+    axis.set_ylabel(lab)
+    axis.legend(fontsize=8, loc="upper right")
+
+
 def _figures(plt, out_dir, runs, unsat, lim):
     a, b, c, d, e = (runs[k] for k in SCENARIOS)
 
@@ -256,16 +272,8 @@ def _figures(plt, out_dir, runs, unsat, lim):
     ax[0].plot(c.t, c.u, color="tab:blue", label="u")
     ax[0].set_ylabel("u")
     ax[0].legend(fontsize=8)
-    bb = c.bounds
-    for i, (x, lo, hi, lab) in enumerate(((c.du, bb.du_min, bb.du_max, "u̇"), (c.ddu, bb.ddu_min, bb.ddu_max, "ü"),
-                                           (c.dddu, bb.dddu_min, bb.dddu_max, "u⃛")), start=1):
-        ax[i].plot(c.t, x, color="tab:blue", lw=1, label=lab)
-        ax[i].plot(c.t, hi, ":", color="tab:red", lw=1, label="upper bound")
-        ax[i].plot(c.t, lo, ":", color="tab:green", lw=1, label="lower bound")
-        span = np.max(np.abs(x))
-        ax[i].set_ylim(-1.6 * span, 1.6 * span)
-        ax[i].set_ylabel(lab)
-        ax[i].legend(fontsize=8, loc="upper right")
+    for i, level in enumerate(("du", "ddu", "dddu"), start=1):
+        _bound_panel(ax[i], c, level, lw=1.0)
     ax[3].set_xlabel("t [s]")
     fig.suptitle(TITLES["full"] + ": the filter's output against its online bounds (cf. Fig. 5)")
     fig.tight_layout()
@@ -330,16 +338,8 @@ def _figures(plt, out_dir, runs, unsat, lim):
     plt.close(fig)
 
     fig, ax = plt.subplots(4, 1, figsize=(10, 12), sharex=True)
-    bb = e.bounds
-    for i, (x, lo, hi, lab) in enumerate(((e.ddu, bb.ddu_min, bb.ddu_max, "ü"),
-                                           (e.dddu, bb.dddu_min, bb.dddu_max, "u⃛"))):
-        ax[i].plot(e.t, x, color="tab:blue", lw=0.8, label=lab)
-        ax[i].plot(e.t, hi, ":", color="tab:red", lw=0.8, label="upper bound")
-        ax[i].plot(e.t, lo, ":", color="tab:green", lw=0.8, label="lower bound")
-        span = np.max(np.abs(x))
-        ax[i].set_ylim(-1.6 * span, 1.6 * span)
-        ax[i].set_ylabel(lab)
-        ax[i].legend(fontsize=8, loc="upper right")
+    for i, level in enumerate(("ddu", "dddu")):
+        _bound_panel(ax[i], e, level, lw=0.8)
     for k in range(2):
         ax[2].plot(e.t, e.tau[:, k], lw=0.8, label=f"τ{k + 1} applied")
     _limits_lines(ax[2], lim.tau, 0)
