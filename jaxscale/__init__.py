@@ -55,6 +55,7 @@ from ._scaler import (
     scaler_step,
 )
 from ._scenarios import PAPER_ERRORS, SCENARIOS, paper_scenario, rp_limits
+from ._sharding import batch_axes, batch_mesh, replicate, scale_batch, shard_batch, sharded_vmap, simulate_batch
 from ._simulate import ClosedLoop, Metrics, Signals, distance_to_curve, simulate
 from ._timelaw import (
     TimeLaw,
@@ -65,5 +66,11 @@ from ._timelaw import (
     piecewise_polynomial,
     stack_time_laws,
 )
+from ._tuning import Weights as TuningWeights
+from ._tuning import apply_params as apply_tuning_params
+from ._tuning import initial_params as tuning_initial_params
+from ._tuning import objective as tuning_objective
+from ._tuning import objective_value_and_grad as tuning_value_and_grad
+from ._tuning import tune, value_and_grad_fwd
 
 __version__ = "0.1.0"

@@ -21,13 +21,13 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import _bounds
 from ._path import rp_ellipse
 from ._plant import Sensor
 from ._robot import perturb_robot
 from ._scenarios import CUTOFF_HZ, paper_scenario
+from ._sharding import batch_mesh, shard_batch
 from ._simulate import ClosedLoop, Metrics, simulate
 
 Range = tuple[float, float]
@@ -127,10 +127,6 @@ def run_sample(study: Study, d: Draws) -> Metrics:
     return simulate(sample_closed_loop(base, d), law, study.n_steps, d.key, record=False)
 
 
-def _mesh() -> Mesh:
-    return Mesh(np.array(jax.devices()), ("batch",))
-
-
 def run_study(study: Study, progress: Callable[[str], None] | None = None, shard: bool = True) -> tuple[Draws, Metrics]:
     """Run every sample of ``study``; returns (draws, per-sample metrics), numpy arrays.
 
@@ -145,13 +141,13 @@ def run_study(study: Study, progress: Callable[[str], None] | None = None, shard
     n_dev = len(jax.devices()) if shard else 1
     chunk = -(-study.chunk_size // n_dev) * n_dev
     fn = jax.jit(jax.vmap(lambda d: run_sample(study, d)))
-    sharding = NamedSharding(_mesh(), PartitionSpec("batch")) if shard else None
+    mesh = batch_mesh() if shard else None
     out, t0 = [], time.perf_counter()
     for start in range(0, study.n_samples, chunk):
         idx = np.minimum(np.arange(start, start + chunk), study.n_samples - 1)
         part = jax.tree.map(lambda x: x[idx], draws)
-        if sharding is not None:
-            part = jax.device_put(part, sharding)
+        if mesh is not None:
+            part, _ = shard_batch(part, mesh)
         m = jax.tree.map(np.asarray, fn(part))
         keep = min(chunk, study.n_samples - start)
         out.append(jax.tree.map(lambda x: x[:keep], m))

@@ -190,12 +190,16 @@ def _acc_interval(scaler: Scaler, d, v, st):
     return _bounds.intersect(acc)
 
 
-def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40):
+def _speed_terms(scaler: Scaler, d):
+    if scaler.robot is not None and scaler.limits.tau is not None:
+        return scaler.robot.speed_terms(d)
+    return None
+
+
+def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40, st=None):
     """Largest u̇ ≤ v_max keeping [−κm, κm] ⊂ [S⁻, S⁺] (see ``Scaler.feasibility_margin``)."""
     v_max = jnp.clip(v_max, 0.0, _bounds.BIG)
-    st = None
-    if scaler.robot is not None and scaler.limits.tau is not None:
-        st = scaler.robot.speed_terms(d)
+    st = _speed_terms(scaler, d) if st is None else st
     zero = jnp.zeros_like(v_max)
     iv0 = _acc_interval(scaler, d, zero, st)
     m = scaler.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
@@ -267,9 +271,9 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport) -> BoundsReport
     The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N
     (w = 0 at the path end u_end, where the motion must stop).
     With a braking deceleration A and jerk J (the smallest authority −S⁻, −U⁻ found now —
-    all rows, torque included — and from the kinematic rows at the preview points at speed
-    w_i, times ``lookahead_safety``; the dynamics are not re-evaluated at the preview points,
-    which would multiply the cost of a step by N), the distance to
+    all rows, torque included — and at the preview points at speed w_i (−S⁻ from the
+    acceleration and torque rows, whose speed terms the feasibility bound evaluates there
+    anyway, −U⁻ from the kinematic jerk rows), times ``lookahead_safety``, the distance to
     brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
     the symmetric jerk-limited velocity change; R⁺ is lowered to the largest v that brakes
     to every w_i within u_i − u.
@@ -295,9 +299,12 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport) -> BoundsReport
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
         _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))  # velocity rows are kinematic
-        w = _feasible_speed(scaler, d, _bounds.intersect(vel).hi)
-        _, _, acc, jerk = _kinematic_levels(scaler, d, w, jnp.zeros_like(du))
-        return w, _bounds.intersect(acc).lo, _bounds.intersect(jerk).lo
+        st = _speed_terms(scaler, d)
+        w = _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=st)
+        _, _, _, jerk = _kinematic_levels(scaler, d, w, jnp.zeros_like(du))
+        # braking authority at the preview point at speed w: joint acceleration, path and
+        # torque rows (torque at speed w from the speed terms already evaluated for w)
+        return w, _acc_interval(scaler, d, w, st).lo, _bounds.intersect(jerk).lo
 
     w, s_lo, u_lo = jax.vmap(bounds_at)(ui)
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end

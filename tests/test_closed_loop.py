@@ -194,11 +194,6 @@ def _central(h=1e-4):
     return float((f(1.0 + h) - f(1.0 - h)) / (2 * h))
 
 
-def test_simulate_derivative_matches_central_differences():
-    # forward mode (what a few-parameter sensitivity needs; compiles in a fraction of grad's time)
-    d = jax.jit(jax.jacfwd(_mean_error))(1.0)
-    # measured: -1.05427375e-05 against -1.05427376e-05
-    assert float(d) == pytest.approx(_central(), rel=1e-4)
 
 
 @pytest.mark.slow

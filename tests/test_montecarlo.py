@@ -71,8 +71,29 @@ SHARDED = textwrap.dedent("""
     assert len(jax.devices()) == 4
     study = js.Study(n_samples=6, seed=3, noise_std=(0.0, 2e-3), axes=(0.9, 1.1), tau_scale=(0.9, 1.1),
                      n_steps=300, chunk_size=4)
-    _, m = js.run_study(study, shard=True)
+    draws, m = js.run_study(study, shard=True)
     np.save(sys.argv[1], np.stack([m.error_curve, m.viol_taud, m.traversal_time]))
+    # simulate_batch over the same samples, sharded over the 4 devices (6 -> padded to 8)
+    base, law, _ = js.paper_scenario("full")
+    loops = jax.vmap(lambda d: js.sample_closed_loop(base, d))(jax.tree.map(jax.numpy.asarray, draws))
+    mb = js.simulate_batch(loops, law, study.n_steps, draws.key)
+    for k in m._fields:
+        np.testing.assert_allclose(np.asarray(getattr(mb, k)), getattr(m, k), rtol=1e-8, atol=1e-12, err_msg=k)
+    # scale_batch: 3 kinematic spline paths on 4 devices and on one
+    rng = np.random.default_rng(0)
+    paths = js.stack_paths([js.spline_path(rng.uniform(-1, 1, (5, 2))) for _ in range(3)])
+    lim = js.JointLimits(qd=js.limit([-1, -1], [1, 1]), qdd=js.limit([-5, -5], [5, 5]),
+                         qddd=js.limit([-50, -50], [50, 50]))
+    scalers = js.Scaler(paths, lim, dt=1e-3)
+    law = js.constant_speed(2.0)
+    axes = (js.batch_axes(scalers, "path"), None)
+    four = js.scale_batch(scalers, law, 400, in_axes=axes)
+    one = js.scale_batch(scalers, law, 400, in_axes=axes, mesh=js.batch_mesh(jax.devices()[:1]))
+    assert four.samples.u.shape[0] == 3
+    assert len(four.samples.u.sharding.device_set) in (1, 4)
+    # separate compilations may round differently (measured: 1 ulp in 4 of 1200 samples)
+    np.testing.assert_allclose(np.asarray(four.samples.u), np.asarray(one.samples.u), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(np.asarray(four.samples.dq), np.asarray(one.samples.dq), rtol=1e-12, atol=1e-15)
 """)
 
 
