@@ -119,9 +119,23 @@ def subset(lim: js.JointLimits, which: str) -> js.JointLimits:
     return lim
 
 
+_TP: dict = {}
+
+
+def toppra_path(path: js.Path, grid: int) -> JaxscalePath:
+    """Cached and warmed (its jitted evaluation compiled for the grid) outside the timing."""
+    key = id(path)
+    if key not in _TP:
+        tp = JaxscalePath(path)
+        for order in (0, 1, 2):
+            tp(np.linspace(0.0, float(path.u_end), grid + 1), order)
+        _TP[key] = (path, tp)
+    return _TP[key][1]
+
+
 def run_toppra(path: js.Path, prob: dict, which: str, grid: int):
     lim = prob["limits"]
-    tp = JaxscalePath(path)
+    tp = toppra_path(path, grid)
     cons = [toppra.constraint.JointVelocityConstraint(np.stack([lim.qd.lo, lim.qd.hi], 1))]
     if which in ("va", "all"):
         cons.append(toppra.constraint.JointAccelerationConstraint(np.stack([lim.qdd.lo, lim.qdd.hi], 1)))
@@ -149,10 +163,13 @@ def run_toppra(path: js.Path, prob: dict, which: str, grid: int):
     return float(traj.duration), seconds, viol
 
 
+SAFETY = 1.0
+
+
 def make_scaler(path, prob, which, margin):
     lim = subset(prob["limits"], which)
     robot = prob["robot"] if lim.tau is not None else None
-    return js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16, lookahead_safety=0.8,
+    return js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16, lookahead_safety=SAFETY,
                      feasibility_margin=margin)
 
 
@@ -205,8 +222,12 @@ def main() -> None:
     ap.add_argument("--margin", type=float, default=0.1)
     ap.add_argument("--problems", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--skip-quality", action="store_true")
+    ap.add_argument("--safety", type=float, default=1.0, help="Scaler.lookahead_safety")
     a = ap.parse_args()
-    print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, toppra grid N = {a.grid}")
+    global SAFETY
+    SAFETY = a.safety
+    print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, toppra grid N = {a.grid}, "
+          f"look-ahead safety {a.safety}, feasibility margin {a.margin}")
     probs = [p for p in problems(a.panda_paths) if p["name"] in a.problems]
     keys = ("qd", "qdd", "qddd", "tau", "taud")
     if not a.skip_quality:

@@ -18,6 +18,7 @@ from ._bounds import (
     row_interval,
 )
 from ._controller import Controller, rp_gains
+from ._diagnostics import Event, diagnose
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
 from ._montecarlo import Draws, Study, draw, load_study, run_sample, run_study, sample_closed_loop, write_study
 from ._path import (
@@ -72,5 +73,6 @@ from ._tuning import initial_params as tuning_initial_params
 from ._tuning import objective as tuning_objective
 from ._tuning import objective_value_and_grad as tuning_value_and_grad
 from ._tuning import tune, value_and_grad_fwd
+from ._validate import check_scaler, check_time_law
 
 __version__ = "0.1.0"

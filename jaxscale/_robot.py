@@ -116,6 +116,13 @@ class Robot:
         d = mjx.inverse(self.model, d)
         return d.qfrc_inverse + self.coulomb * jnp.tanh(dq / self.eps)
 
+    def joint_range(self) -> tuple[Array, Array]:
+        """(lo, hi) of each joint's position (±inf where the MJCF gives no range)."""
+        m = self.model
+        lim = jnp.asarray(m.jnt_limited, bool)
+        rng = jnp.asarray(m.jnt_range)
+        return jnp.where(lim, rng[:, 0], -jnp.inf), jnp.where(lim, rng[:, 1], jnp.inf)
+
     def forward_dynamics(self, q, dq, tau) -> Array:
         """q̈ = FD(q, q̇, τ) by ``mjx.forward`` (the inverse of :meth:`inverse_dynamics`)."""
         d = mjx.make_data(self.model)

@@ -24,6 +24,7 @@ from ._bounds import BoundsReport, JointLimits, PathLimits
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
 from ._path import Path, path_derivatives
 from ._timelaw import TimeLaw, evaluate_time_law
+from ._validate import check_finite, check_scaler, check_time_law
 
 Array = jax.Array
 
@@ -91,10 +92,11 @@ class Sample(NamedTuple):
     ddq: Array
     dddq: Array
     reference: Reference
-    bounds: Bounds
+    bounds: Bounds  # as estimated: an empty pair stays crossed (the filter gets resolve_crossed)
     binding: _bounds.Binding
     empty: Array  # (3,) empty velocity / acceleration / jerk interval at this sample
     done: Array  # u has reached the end of the path
+    bad: Array  # (2,) non-finite reference (replaced by a stop at u) / non-finite bounds
     extra: Any  # Torques (τ, τ̇ of the model) when a robot with torque limits is given
 
 
@@ -173,12 +175,15 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
         report = _lookahead(scaler, u, du, ddu, report)
-    # Safe behaviour on an empty acceleration interval: apply the smaller of the crossed
-    # bounds to both sides (decelerate as much as the crossed rows allow).
-    b = report.bounds
-    crossed = b.ddu_min > b.ddu_max
-    report = report._replace(bounds=b._replace(ddu_min=jnp.where(crossed, b.ddu_max, b.ddu_min)))
     return report, d, extra
+
+
+def resolve_crossed(bounds: Bounds) -> Bounds:
+    """Safe behaviour on an empty acceleration interval (S⁻ > S⁺): apply the smaller, S⁺,
+    to both sides (decelerate as much as the crossed rows allow). Velocity and jerk pairs
+    are resolved by the filter (midpoint)."""
+    crossed = bounds.ddu_min > bounds.ddu_max
+    return bounds._replace(ddu_min=jnp.where(crossed, bounds.ddu_max, bounds.ddu_min))
 
 
 def _acc_interval(scaler: Scaler, d, v, st):
@@ -286,6 +291,13 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport) -> BoundsReport
     """
     n = scaler.lookahead_points
     b = report.bounds
+    # The preview geometry (where the points lie, the ramp shift s₀) depends on the current
+    # u̇, ü; that dependence is cut from the gradient: through the filter's velocity guard
+    # (∂ü_{k+1}/∂R⁺ = 1/(5T)-like gains) it forms a tangent feedback loop that grows without
+    # bound along a trajectory (measured: d mean(u)/dψ = −291 against +0.51 by differences
+    # over 1200 steps) although the value itself is stable. Gradients in ψ, the limits and
+    # the path still flow through the bounds at the preview points (a relaxation, see docs).
+    du, ddu = lax.stop_gradient(du), lax.stop_gradient(ddu)
     u_end = jnp.asarray(scaler.path.u_end, u.dtype)
     tiny = jnp.asarray(1e-6, u.dtype)
     J_now = jnp.maximum(scaler.lookahead_safety * -b.dddu_min, tiny)
@@ -340,7 +352,14 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # The filter state's dtype is the scaler's working precision.
     cast = lambda tree: jax.tree.map(lambda x: jnp.asarray(x, fs.u.dtype), tree)  # noqa: E731
     reference = cast(reference)
-    nxt = filter_step(fs, reference, cast(report.bounds), jnp.asarray(scaler.dt, fs.u.dtype))
+    # A non-finite reference (a time-law generator fault) is replaced by a stop at the
+    # current u (u_d = u, derivatives 0): the filter brakes within its bounds. Flagged.
+    finite = lambda tree: jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in tree]))  # noqa: E731
+    ref_ok = finite(reference)
+    zero = jnp.zeros_like(fs.u)
+    reference = jax.tree.map(lambda r, h: jnp.where(ref_ok, r, h), reference, Reference(fs.u, zero, zero, zero))
+    bounds_ok = finite(report.bounds)
+    nxt = filter_step(fs, reference, cast(resolve_crossed(report.bounds)), jnp.asarray(scaler.dt, fs.u.dtype))
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
@@ -360,6 +379,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         binding=report.binding,
         empty=report.empty,
         done=fs.u >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end)),
+        bad=jnp.stack([~ref_ok, ~bounds_ok]),
         extra=None if extra is None else Torques(extra.a1 * ddu_ + extra.a2, extra.a1 * j_ + extra.b2),
     )
     return ScalerState(state.t + jnp.asarray(scaler.dt, state.t.dtype), nxt), sample
@@ -378,6 +398,7 @@ class Trajectory(NamedTuple):
     samples: Sample
     traversal_time: Array  # first t at which u reached u_end (inf if never)
     any_empty: Array  # some bound interval was empty somewhere
+    any_bad: Array  # some sample had a non-finite reference or bound (Sample.bad)
 
 
 def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:
@@ -386,6 +407,12 @@ def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Tr
     A ``lax.scan`` of :func:`scaler_step`; the reference is the time law saturated at the
     path end. Jit with ``n_steps`` static: ``jax.jit(scale, static_argnums=2)``.
     """
+    check_scaler(scaler)
+    check_time_law(time_law)
+    check_finite("u0", u0)
+    check_finite("t0", t0)
+    if not isinstance(n_steps, int) or n_steps < 1:
+        raise ValueError(f"n_steps: must be a positive int (static under jit), got {n_steps!r}")
     dtype = jnp.result_type(u0, float)
     state = scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0)
     u_end = scaler.path.u_end
@@ -396,4 +423,5 @@ def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Tr
 
     _, samples = lax.scan(body, state, None, length=n_steps)
     t_done = jnp.where(samples.done, samples.t, jnp.inf)
-    return Trajectory(samples, jnp.min(t_done, axis=0), jnp.any(samples.empty))
+    return Trajectory(samples, jnp.min(t_done, axis=0), jnp.any(samples.empty, axis=(0, -1)),
+                      jnp.any(samples.bad, axis=(0, -1)))

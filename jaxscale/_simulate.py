@@ -30,6 +30,7 @@ from ._path import Path, path_derivatives
 from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, sensor_init
 from ._scaler import Scaler, ScalerState, reference_at, scaler_init, scaler_step
 from ._timelaw import TimeLaw
+from ._validate import check_finite, check_scaler, check_time_law
 
 Array = jax.Array
 
@@ -251,6 +252,12 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
     only the metrics, accumulated inside the scan (memory independent of ``n_steps``).
     ``key``: PRNG key of the velocity noise. Jit with ``n_steps`` and ``record`` static.
     """
+    check_scaler(cl.scaler)
+    check_time_law(time_law)
+    if cl.q0 is not None:
+        check_finite("q0", cl.q0)
+    if not isinstance(n_steps, int) or n_steps < 1:
+        raise ValueError(f"n_steps: must be a positive int (static under jit), got {n_steps!r}")
     path = cl.scaler.path
     dtype = jnp.result_type(float)
     u_end = jnp.asarray(path.u_end, dtype)

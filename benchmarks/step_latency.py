@@ -1,0 +1,180 @@
+"""Online step latency: one scaler step called from Python the way a 1 kHz loop calls it.
+
+    python benchmarks/step_latency.py [--steps 10000] [--robots rp panda7]
+
+One step = bounds (kinematic rows, torque and torque-rate rows of the MJX model, the
+feasibility bound, optionally the look-ahead) + filter + path generator, compiled once;
+then called step by step with the state fed back, timing each call with
+``time.perf_counter_ns`` (the result blocked on). Variants:
+  jit        ``jax.jit(scaler_step)`` called with (scaler, state, reference);
+  aot        ``jax.jit(...).lower(...).compile()`` with the scaler closed over (no pytree
+             flattening of the scaler per call);
+  k-per-call a ``lax.scan`` of k steps per call (latency per call / k: what batching
+             cycles buys when the references of the next k periods are known);
+  noop       a compiled x + 1 (the dispatch floor of a jitted call from Python).
+Ruckig (``ruckig.Ruckig(n, 1 ms)``): per-cycle ``update`` of a state-to-target motion with
+the same number of joints, velocity/acceleration/jerk limits, re-targeted when reached.
+float64 on CPU; medians and p99 in µs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+from jaxscale._env import set_default_xla_flags
+
+set_default_xla_flags()
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxscale as js  # noqa: E402
+
+HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
+
+
+def problem(name: str, lookahead: int) -> js.Scaler:
+    if name == "rp":
+        return js.Scaler(js.rp_ellipse(), js.rp_limits(), dt=1e-3, robot=js.load_robot("rp"),
+                         lookahead_points=lookahead)
+    rng = np.random.default_rng(0)
+    path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
+    return js.Scaler(path, js.panda_limits(), dt=1e-3, robot=js.load_robot("panda7"), lookahead_points=lookahead)
+
+
+def stats(ns: list[int]) -> tuple[float, float]:
+    a = np.asarray(ns, float) / 1e3
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+def law_ref(scaler, k):
+    return js.reference_at(js.constant_speed(2.0), k * 1e-3, scaler.path.u_end)
+
+
+def time_jit(scaler: js.Scaler, steps: int) -> tuple[float, float]:
+    step = jax.jit(js.scaler_step)
+    law = js.constant_speed(2.0)
+    ref_fn = jax.jit(lambda t: js.reference_at(law, t, scaler.path.u_end))
+    state = js.scaler_init(scaler)
+    state, _ = step(scaler, state, ref_fn(0.0))
+    ns = []
+    for k in range(steps):
+        ref = ref_fn(k * 1e-3)
+        t0 = time.perf_counter_ns()
+        state, sample = step(scaler, state, ref)
+        sample.q.block_until_ready()
+        ns.append(time.perf_counter_ns() - t0)
+        if k % 2000 == 1999:
+            state = js.scaler_init(scaler)  # restart the path (stay in motion)
+    return stats(ns)
+
+
+def time_aot(scaler: js.Scaler, steps: int) -> tuple[float, float]:
+    law = js.constant_speed(2.0)
+
+    def one(state, t):
+        return js.scaler_step(scaler, state, js.reference_at(law, t, scaler.path.u_end))
+
+    state = js.scaler_init(scaler)
+    comp = jax.jit(one).lower(state, jnp.asarray(0.0)).compile()
+    ns = []
+    for k in range(steps):
+        t = np.float64(k * 1e-3)
+        t0 = time.perf_counter_ns()
+        state, sample = comp(state, t)
+        sample.q.block_until_ready()
+        ns.append(time.perf_counter_ns() - t0)
+        if k % 2000 == 1999:
+            state = js.scaler_init(scaler)
+    return stats(ns)
+
+
+def time_k(scaler: js.Scaler, steps: int, k: int) -> float:
+    law = js.constant_speed(2.0)
+
+    def many(state, t0):
+        def body(s, i):
+            return js.scaler_step(scaler, s, js.reference_at(law, t0 + i * 1e-3, scaler.path.u_end))
+
+        return jax.lax.scan(body, state, jnp.arange(k))
+
+    state = js.scaler_init(scaler)
+    comp = jax.jit(many).lower(state, jnp.asarray(0.0)).compile()
+    ns = []
+    for c in range(max(1, steps // k)):
+        t0 = time.perf_counter_ns()
+        state, sample = comp(state, np.float64(c * k * 1e-3))
+        sample.q.block_until_ready()
+        ns.append((time.perf_counter_ns() - t0) / k)
+        if (c * k) % 2000 >= 2000 - k:
+            state = js.scaler_init(scaler)
+    return stats(ns)[0]
+
+
+def time_noop(steps: int) -> tuple[float, float]:
+    f = jax.jit(lambda x: x + 1.0)
+    x = jnp.asarray(0.0)
+    f(x).block_until_ready()
+    ns = []
+    for _ in range(steps):
+        t0 = time.perf_counter_ns()
+        x = f(x)
+        x.block_until_ready()
+        ns.append(time.perf_counter_ns() - t0)
+    return stats(ns)
+
+
+def time_ruckig(n: int, steps: int, lim: js.JointLimits) -> tuple[float, float] | None:
+    try:
+        import ruckig
+    except ImportError:
+        return None
+    otg = ruckig.Ruckig(n, 1e-3)
+    inp, out = ruckig.InputParameter(n), ruckig.OutputParameter(n)
+    inp.max_velocity = list(np.asarray(lim.qd.hi))
+    inp.max_acceleration = list(np.asarray(lim.qdd.hi))
+    inp.max_jerk = list(np.asarray(lim.qddd.hi))
+    rng = np.random.default_rng(0)
+    inp.current_position = [0.0] * n
+    inp.target_position = list(rng.uniform(-1, 1, n))
+    ns = []
+    for _ in range(steps):
+        t0 = time.perf_counter_ns()
+        res = otg.update(inp, out)
+        ns.append(time.perf_counter_ns() - t0)
+        out.pass_to_input(inp)
+        if res == ruckig.Result.Finished:
+            inp.target_position = list(rng.uniform(-1, 1, n))
+    return stats(ns)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=10000)
+    ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
+    ap.add_argument("--k", type=int, default=10)
+    a = ap.parse_args()
+    print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}, "
+          f"{a.steps} steps")
+    med, p99 = time_noop(a.steps)
+    print(f"noop jitted call: median {med:.1f} µs, p99 {p99:.1f} µs")
+    print("| robot | look-ahead | variant | median µs | p99 µs |")
+    print("|---|---|---|---|---|")
+    for name in a.robots:
+        for la in (0, 16):
+            sc = problem(name, la)
+            for variant, fn in (("jit", time_jit), ("aot", time_aot)):
+                med, p99 = fn(sc, a.steps)
+                print(f"| {name} | {la} | {variant} | {med:.1f} | {p99:.1f} |", flush=True)
+            print(f"| {name} | {la} | {a.k} per call (per step) | {time_k(sc, a.steps, a.k):.1f} | — |", flush=True)
+        r = time_ruckig(sc.path(0.0).shape[0], a.steps, sc.limits)
+        if r is not None:
+            print(f"| {name} | — | Ruckig {sc.path(0.0).shape[0]} DOF update | {r[0]:.1f} | {r[1]:.1f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

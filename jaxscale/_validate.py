@@ -1,0 +1,133 @@
+"""Input checks at the Python boundary (issue 8): errors name the offending argument.
+
+``check_scaler`` runs shape checks always (they hold for tracers too) and value checks
+(finite numbers, lo ≤ hi, dt > 0, no stop point f'(u) = 0, inside the robot's joint range)
+when the values are concrete, i.e. when it is called outside ``jit``. Under ``jit`` the value
+problems that remain are reported in the returned flags (``Sample.empty``, ``Sample.bad``,
+``Trajectory.any_empty``/``any_bad``) and the scaler follows its defined safe behaviour.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._bounds import Limit
+
+_GRID = 257  # samples of the path for the stop-point and joint-range checks
+
+
+def _concrete(x) -> bool:
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree.leaves(x))
+
+
+def check_finite(name: str, x) -> None:
+    """ValueError naming ``name`` if a concrete ``x`` holds NaN or inf."""
+    if _concrete(x):
+        for leaf in jax.tree.leaves(x):
+            if not np.all(np.isfinite(np.asarray(leaf, dtype=float))):
+                raise ValueError(f"{name}: contains NaN or inf")
+
+
+def _check_limit(name: str, lim: Limit | None, n: int, allow_inf: bool) -> None:
+    if lim is None:
+        return
+    if not isinstance(lim, Limit):
+        raise TypeError(f"{name}: expected a jaxscale.Limit (js.limit(lo, hi)), got {type(lim).__name__}")
+    for side in ("lo", "hi"):
+        shape = np.shape(getattr(lim, side))
+        if shape not in ((), (n,)):
+            raise ValueError(f"{name}.{side}: expected shape () or ({n},) for a {n}-joint path, got {shape}")
+    if _concrete(lim):
+        lo, hi = np.asarray(lim.lo, float), np.asarray(lim.hi, float)
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+            raise ValueError(f"{name}: contains NaN")
+        if not allow_inf and not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise ValueError(f"{name}: contains inf")
+        if np.any(lo > hi):
+            raise ValueError(f"{name}: lower limit above upper limit (lo={lo}, hi={hi})")
+
+
+def check_scaler(scaler) -> None:
+    """Validate a :class:`~jaxscale.Scaler` (see the module docstring)."""
+    from ._path import path_derivatives
+
+    path = scaler.path
+    try:
+        q0 = jax.eval_shape(path, jnp.zeros(np.shape(path.u_end), float)) if not np.ndim(path.u_end) else None
+    except Exception as err:  # the path function itself fails
+        raise ValueError(f"path: evaluating f(u) failed: {err}") from err
+    batched = np.ndim(path.u_end) > 0
+    if q0 is not None:
+        if len(q0.shape) != 1:
+            raise ValueError(f"path: f(u) must be a vector of joint positions, got shape {q0.shape}")
+        n = q0.shape[0]
+        for field in ("qd", "qdd", "qddd", "tau", "taud"):
+            _check_limit(f"limits.{field}", getattr(scaler.limits, field), n, allow_inf=True)
+        if scaler.robot is not None and scaler.robot.n_dof != n:
+            raise ValueError(f"robot: the model has {scaler.robot.n_dof} joints but the path has {n}")
+        if scaler.robot is None and (scaler.limits.tau is not None or scaler.limits.taud is not None):
+            raise ValueError("robot: torque or torque-rate limits need a robot model (Scaler(robot=...))")
+    for field in ("du", "ddu", "dddu"):
+        _check_limit(f"path_limits.{field}", getattr(scaler.path_limits, field), 1, allow_inf=True)
+    if scaler.lookahead_points < 0:
+        raise ValueError(f"lookahead_points: must be >= 0, got {scaler.lookahead_points}")
+    if not _concrete((scaler.dt, scaler.psi, scaler.lookahead_horizon, scaler.lookahead_safety, path.u_end)):
+        return
+    dt = np.asarray(scaler.dt, float)
+    if not (np.all(np.isfinite(dt)) and np.all(dt > 0)):
+        raise ValueError(f"dt: the control period must be finite and > 0, got {dt}")
+    psi = np.asarray(scaler.psi, float)
+    if not (np.all(np.isfinite(psi)) and np.all(psi > 0) and np.all(psi <= 1)):
+        raise ValueError(f"psi: must be in (0, 1], got {psi}")
+    safety = np.asarray(scaler.lookahead_safety, float)
+    if not (np.all(safety > 0) and np.all(safety <= 1)):
+        raise ValueError(f"lookahead_safety: must be in (0, 1], got {safety}")
+    if not np.all(np.asarray(scaler.lookahead_horizon, float) > 0):
+        raise ValueError(f"lookahead_horizon: must be > 0, got {scaler.lookahead_horizon}")
+    u_end = np.asarray(path.u_end, float)
+    if not (np.all(np.isfinite(u_end)) and np.all(u_end > 0)):
+        raise ValueError(f"path: u_end must be finite and > 0, got {u_end}")
+    if batched or not _concrete(path.params):
+        return
+    check_finite("path", path.params)
+    with jax.ensure_compile_time_eval():  # concrete values, even when called inside a jit trace
+        u = jnp.linspace(0.0, float(u_end), _GRID)
+        d = jax.vmap(lambda x: path_derivatives(path, x))(u)
+    f, f1 = np.asarray(d.f), np.asarray(d.f1)
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(f1))):
+        raise ValueError("path: f(u) or f'(u) is NaN or inf somewhere on [0, u_end]")
+    speed = np.max(np.abs(f1), axis=1)
+    scale = max(float(np.max(speed)), 1e-300)
+    stop = np.flatnonzero(speed <= 1e-9 * scale)
+    if stop.size:
+        raise ValueError(f"path: f'(u) = 0 at u = {float(u[stop[0]]):.6g} (a stop point: the scaling of "
+                         "u cannot bound the joint motion there); split the path at that point")
+    if scaler.robot is not None:
+        with jax.ensure_compile_time_eval():
+            lo, hi = (np.asarray(x) for x in scaler.robot.joint_range())
+        out = (f < lo - 1e-9) | (f > hi + 1e-9)
+        if np.any(out):
+            k, j = np.argwhere(out)[0]
+            raise ValueError(f"path: leaves the joint range of joint {j} at u = {float(u[k]):.6g} "
+                             f"(q = {f[k, j]:.6g}, range [{lo[j]:.6g}, {hi[j]:.6g}])")
+
+
+def check_time_law(time_law, n: int = 257, t_end: float | None = None) -> None:
+    """ValueError if a concrete time law holds NaN/inf or goes backwards (u̇_d < 0)."""
+    from ._timelaw import evaluate_time_law
+
+    if not _concrete(time_law):
+        return
+    check_finite("time_law", time_law)
+    if t_end is None:
+        br = np.asarray(time_law.breaks, float)
+        t_end = float(br.max()) + 1.0 if br.size else 1.0
+    with jax.ensure_compile_time_eval():
+        t = jnp.linspace(0.0, t_end, n)
+        r = jax.vmap(lambda x: evaluate_time_law(time_law, x))(t)
+    du = np.asarray(r.du)
+    if np.any(du < -1e-12 * max(1.0, float(np.max(np.abs(du))))):
+        k = int(np.argmax(du < 0))
+        raise ValueError(f"time_law: goes backwards (u̇_d = {du[k]:.3g} < 0 at t = {float(t[k]):.6g})")
