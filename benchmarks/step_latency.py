@@ -157,6 +157,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=10000)
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--k", type=int, default=10)
+    ap.add_argument("--lookaheads", type=int, nargs="*", default=[0, 16])
     a = ap.parse_args()
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}, "
           f"{a.steps} steps")
@@ -165,7 +166,7 @@ def main() -> None:
     print("| robot | look-ahead | variant | median µs | p99 µs |")
     print("|---|---|---|---|---|")
     for name in a.robots:
-        for la in (0, 16):
+        for la in a.lookaheads:
             sc = problem(name, la)
             for variant, fn in (("jit", time_jit), ("aot", time_aot)):
                 med, p99 = fn(sc, a.steps)

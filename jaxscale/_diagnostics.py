@@ -12,8 +12,7 @@ LEVELS = ("velocity", "acceleration", "jerk")
 _SYMBOL = (("R⁻", "R⁺"), ("S⁻", "S⁺"), ("U⁻", "U⁺"))
 ACTION = (
     "the filter used the midpoint of [R⁺, R⁻] as both velocity bounds",
-    "the scaler applied S⁺ (the smaller of the crossed bounds) to both sides: it decelerates as "
-    "much as the crossed rows allow",
+    "the scaler applied min(S⁺, 0) to both sides: it brakes (never a forced acceleration)",
     "the filter used the midpoint of [U⁺, U⁻] as both jerk bounds",
 )
 

@@ -171,6 +171,8 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
             d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
             jerk = jerk + [_bounds.Rows(_bounds.Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]
     report = _bounds.estimate(vel, acc, jerk)
+    if scaler.robot is not None:
+        report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report)
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max)
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
@@ -178,12 +180,59 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     return report, d, extra
 
 
+def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, report):
+    """Acceleration bounds that keep jerk authority of both signs (thesis ch. 2 thresholds).
+
+    Each jerk-level row reads lo ≤ c·u⃛ + β·ü + γ ≤ hi: its offset is affine in ü (kinematic
+    rows: β = 3f''u̇; torque-rate rows: the ü-terms of Ṁq̈ and d(Cq̇)/dt). When a row's
+    offset nears one of its limits, every admissible jerk has one sign — with torque-rate
+    limits at speed, U⁻ > 0: ü can only grow and the motion runs away (measured on random
+    RP splines). ü is therefore also bounded so that each row keeps a fraction κ
+    (``feasibility_margin``) of its limit free on both sides at u⃛ = 0:
+    lo + κ|lo| ≤ β·ü + γ ≤ hi − κ|hi|, intersected into [S̃⁻, S̃⁺] and applied to S± (binding
+    kind FEASIBILITY). β comes from one jvp of the rows in ü (exact: the offsets are affine).
+    """
+    def jerk_d(a):
+        _, _, rows, _ = _levels(scaler, d, du, a, measurement, rate=not discrete)
+        return [r.d for r in rows]
+
+    # In controller mode the discrete torque-rate row, (a1·ü + a2 − τ_{k−1})/T, is left out:
+    # its β = a1/T would turn the margin into a rate limiter on ü tied to the measured torque
+    # (measured: it made the closed loop's gain sensitivities 20× off their differences).
+    n_cont = len(jerk) - (1 if discrete else 0)
+    _, betas = jax.jvp(jerk_d, (ddu,), (jnp.ones_like(ddu),))
+    k = jnp.maximum(scaler.feasibility_margin, 0.0)
+    rows = []
+    for r, beta in zip(jerk[:n_cont], betas[:n_cont], strict=True):
+        lo, hi = jnp.broadcast_to(r.lo, r.d.shape), jnp.broadcast_to(r.hi, r.d.shape)
+        two_sided = (lo < 0) & (hi > 0) & (jnp.abs(lo) < _bounds.BIG) & (hi < _bounds.BIG)
+        lo_m = jnp.where(two_sided, lo + k * jnp.abs(lo), -jnp.inf)
+        hi_m = jnp.where(two_sided, hi - k * jnp.abs(hi), jnp.inf)
+        gamma = r.d - beta * ddu[..., None]
+        rows.append(_bounds.Rows(r.kind, beta, gamma, lo_m, hi_m))
+    iv = _bounds.intersect(rows)
+    b = report.bounds
+    on = scaler.feasibility_margin >= 0
+    lo_new = jnp.where(on & (iv.lo > b.ddu_min), iv.lo, b.ddu_min)
+    hi_new = jnp.where(on & (iv.hi < b.ddu_max), iv.hi, b.ddu_max)
+    kind = report.binding.kind
+    feas = int(_bounds.Kind.FEASIBILITY)
+    kind = kind.at[..., 2].set(jnp.where(lo_new != b.ddu_min, feas, kind[..., 2]))
+    kind = kind.at[..., 3].set(jnp.where(hi_new != b.ddu_max, feas, kind[..., 3]))
+    empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
+    return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new),
+                           binding=report.binding._replace(kind=kind), empty=empty)
+
+
 def resolve_crossed(bounds: Bounds) -> Bounds:
-    """Safe behaviour on an empty acceleration interval (S⁻ > S⁺): apply the smaller, S⁺,
-    to both sides (decelerate as much as the crossed rows allow). Velocity and jerk pairs
-    are resolved by the filter (midpoint)."""
+    """Safe behaviour on an empty acceleration interval (S⁻ > S⁺): some row is violated
+    whatever the filter does, so it brakes: both sides become min(S⁺, 0) (the smaller bound,
+    and never a forced acceleration, which made the motion run away when S⁺ > 0). Velocity
+    and jerk pairs are resolved by the filter (midpoint)."""
     crossed = bounds.ddu_min > bounds.ddu_max
-    return bounds._replace(ddu_min=jnp.where(crossed, bounds.ddu_max, bounds.ddu_min))
+    s = jnp.minimum(bounds.ddu_max, 0.0)
+    return bounds._replace(ddu_min=jnp.where(crossed, s, bounds.ddu_min),
+                           ddu_max=jnp.where(crossed, s, bounds.ddu_max))
 
 
 def _acc_interval(scaler: Scaler, d, v, st):

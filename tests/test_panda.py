@@ -53,10 +53,10 @@ def test_panda_random_splines_all_five_limits():
     s = tr.samples
     ratio = lambda x, lim: np.max(np.abs(np.asarray(x)) / np.asarray(lim.hi), axis=(1, 2))  # noqa: E731
     # Without the feasibility bound the acceleration interval turns empty or gets S⁻ > 0 at
-    # high speed (Coriolis and f''u̇² terms), the filter cannot brake in time, and the joint
-    # velocity overshoots (measured 4.8 % on path 0; with the bound, 9e-5).
-    assert ratio(s.dq, LIMITS.qd)[3] > 1.03
-    assert ratio(s.dq, LIMITS.qd)[0] < ratio(s.dq, LIMITS.qd)[3] - 0.02
+    # high speed (Coriolis and f''u̇² terms); the velocity overshot by 4.8 % on path 0 until the
+    # look-ahead took its braking authority from the torque rows at the preview points too.
+    # Measured now: 1.0000001 without the bound; with it, see below.
+    assert ratio(s.dq, LIMITS.qd)[3] <= 1 + 1e-3
     ok = slice(0, 3)
     T = np.asarray(tr.traversal_time)[ok]
     assert np.all(np.isfinite(T)) and np.all(T < 3.0)

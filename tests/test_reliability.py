@@ -148,7 +148,7 @@ def test_empty_acceleration_interval_is_diagnosed():
     assert ev.level == "acceleration" and 0.0 <= ev.t_first < 0.4 and ev.n_samples >= 1
     assert ev.lower == ("path", 0) or ev.lower[0] == "path"
     assert ev.upper[0] in ("acceleration", "jerk") and ev.upper[1] in (0, 1)
-    assert ev.gap > 0 and "decelerates" in ev.action and "acceleration interval empty" in str(ev)
+    assert ev.gap > 0 and "brakes" in ev.action and "acceleration interval empty" in str(ev)
     assert np.all(np.isfinite(np.asarray(tr.samples.u)))
 
 

@@ -1,0 +1,85 @@
+"""Scaler throughput: path-steps/s against batch size, float32 and float64, RP and Panda-like arm.
+
+    python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
+
+All five limits (torque and torque-rate rows of the MJX model), look-ahead 16, a batch of
+different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
+``--steps`` periods by ``scale_batch`` (vmap, batch axis sharded over the visible devices).
+Compile time is reported apart; the run time is the median of ``--repeats`` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from jaxscale._env import set_default_xla_flags
+
+set_default_xla_flags()
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxscale as js  # noqa: E402
+
+HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
+
+
+def batch_scaler(name: str, batch: int, dtype) -> js.Scaler:
+    rng = np.random.default_rng(0)
+    if name == "rp":
+        paths = js.stack_paths([js.rp_ellipse(0.4 * a, 0.8 * b) for a, b in rng.uniform(0.95, 1.05, (batch, 2))])
+        lim, robot = js.rp_limits(), js.load_robot("rp")
+    else:
+        paths = js.stack_paths([js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7))) for _ in range(batch)])
+        lim, robot = js.panda_limits(), js.load_robot("panda7")
+    c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, t)  # noqa: E731,E501
+    return js.Scaler(c(paths), c(lim), dt=jnp.asarray(1e-3, dtype), robot=c(robot), lookahead_points=16)
+
+
+def measure(name: str, batch: int, steps: int, repeats: int, dtype) -> tuple[float, float]:
+    sc = batch_scaler(name, batch, dtype)
+    law = js.constant_speed(2.0)
+    law = jax.tree.map(lambda x: jnp.asarray(x, dtype), law)
+    axes = (js.batch_axes(sc, "path"), None)
+    u0 = jnp.asarray(0.0, dtype)
+
+    def go():
+        return jax.block_until_ready(js.sharded_vmap(js.scale, (*axes, None, None), static_argnums=(2,))(
+            sc, law, steps, u0).samples.u)
+
+    t0 = time.perf_counter()
+    u = go()
+    comp = time.perf_counter() - t0
+    assert u.dtype == dtype and bool(jnp.all(jnp.isfinite(u)))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        go()
+        times.append(time.perf_counter() - t0)
+    return batch * steps / statistics.median(times), comp
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--batches", type=int, nargs="*", default=[1, 16, 256, 1024])
+    ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
+    ap.add_argument("--dtypes", nargs="*", default=["float32", "float64"])
+    a = ap.parse_args()
+    print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
+    print("| robot | dtype | batch | path-steps/s | compile [s] |")
+    print("|---|---|---|---|---|")
+    for name in a.robots:
+        for dt in a.dtypes:
+            for b in a.batches:
+                rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt))
+                print(f"| {name} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
