@@ -128,7 +128,7 @@ def test_scenario_c_full_scaler_meets_every_limit_in_closed_loop(runs):
     # Measured 8.2e-5 m: seven times below the paper's 5.643e-4 m — with an exact model
     # and no violated limit the error is from sampling only (it grows with T, docs/demo).
     assert float(m.error_curve) < 2 * 5.643e-4
-    # 4.88 s before the jerk-authority bound (κ = 0.1 of each jerk-level row kept free), 5.27 s with it
+    # measured 4.880 s (5.27 s while the jerk-authority bound also took the discrete torque-rate row)
     assert 4.6 < float(m.traversal_time) < 5.5
     assert np.max(np.abs(np.diff(sig.tau_cmd, axis=0))) < 300 * 1e-3 * 1.001  # continuous torques
 
