@@ -129,7 +129,7 @@ def test_scenario_c_full_scaler_meets_every_limit_in_closed_loop(runs):
     # and no violated limit the error is from sampling only (it grows with T, docs/demo).
     assert float(m.error_curve) < 2 * 5.643e-4
     # measured 4.880 s (5.27 s while the jerk-authority bound also took the discrete torque-rate row)
-    assert 4.6 < float(m.traversal_time) < 5.5
+    assert 4.6 < float(m.traversal_time) < 5.2
     assert np.max(np.abs(np.diff(sig.tau_cmd, axis=0))) < 300 * 1e-3 * 1.001  # continuous torques
 
 
@@ -180,10 +180,7 @@ def test_simulate_vmaps_over_gains_and_noise_keys(runs):
     batched = jax.tree.map(np.asarray, jax.jit(jax.vmap(run))(gains, keys))
     ref = runs["noise"][1]  # gains 1.0 and key PRNGKey(0), unbatched and recorded
     for k in ref._fields:
-        # error_stop (after the stop, under noise) is the most rounding-sensitive metric: the
-        # batched and unbatched compilations differ there by 0.5 % (measured 5.724e-5 / 5.752e-5)
-        rtol = 1e-2 if k == "error_stop" else 1e-8
-        np.testing.assert_allclose(getattr(batched, k)[0], getattr(ref, k), rtol=rtol, atol=1e-12, err_msg=k)
+        np.testing.assert_allclose(getattr(batched, k)[0], getattr(ref, k), rtol=1e-8, atol=1e-12, err_msg=k)
     assert float(batched.error_curve[1]) != float(batched.error_curve[0])
 
 

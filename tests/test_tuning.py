@@ -44,9 +44,7 @@ def test_tuning_gradient_matches_central_differences(setup):
         fd = (shifted(h) - shifted(-h)) / (2 * h)
         g = float(grad[name] if idx is None else grad[name][idx])
         assert np.isfinite(g)
-        # measured within 2e-3 before the jerk-authority bound; with it 2.1 % on log K_p
-        # (−0.1094 against −0.1071): the bound's row switching makes J less smooth
-        assert g == pytest.approx(fd, rel=5e-2, abs=1e-7), name
+        assert g == pytest.approx(fd, rel=2e-3, abs=1e-7), name
 
 
 def test_tuning_lowers_the_held_out_objective(setup):
