@@ -47,12 +47,7 @@ def shard_batch(tree: Any, mesh: Mesh | None = None, size: int | None = None) ->
     """
     mesh = batch_mesh() if mesh is None else mesh
     n = batch_size(tree) if size is None else size
-    k = mesh.devices.size
-    padded = -(-n // k) * k
-    if padded != n:
-        idx = np.minimum(np.arange(padded), n - 1)
-        tree = jax.tree.map(lambda x: jnp.asarray(x)[idx], tree)
-    return jax.device_put(tree, NamedSharding(mesh, PartitionSpec(AXIS))), n
+    return _place(tree, [0] * len(jax.tree.leaves(tree)), mesh, n), n
 
 
 def replicate(tree: Any, mesh: Mesh | None = None) -> Any:
