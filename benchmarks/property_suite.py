@@ -41,7 +41,7 @@ DT = 1e-3
 N_WP = 5
 HOME = {"panda7": np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785]), "rp": np.asarray(js.rp_ellipse()(0.0))}
 SPREAD = {"panda7": 0.5, "rp": 0.4}
-STEPS = {"panda7": 3000, "rp": 3000}
+STEPS = {"panda7": 6000, "rp": 6000}  # 6 s: the median traversal takes 2–2.5 s
 
 
 def nominal(name: str) -> js.JointLimits:

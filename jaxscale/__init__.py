@@ -5,6 +5,7 @@ path generator → controller → plant. One private module per block; this is t
 public API.
 """
 
+from ._adaptation import CycleCheck, PsiAdaptation, adapt_psi, check_cycle, is_clean
 from ._bounds import (
     BIG,
     Binding,

@@ -39,6 +39,7 @@ class Kind(enum.IntEnum):
     TOOL = 6  # tool-frame rows (thesis ch. 3)
     LOOKAHEAD = 7  # R⁺ lowered by the velocity look-ahead (braking to a bound ahead)
     FEASIBILITY = 8  # R⁺ lowered so that [S⁻, S⁺] keeps a braking and accelerating margin
+    JERK_MARGIN = 9  # S± bounded so that the jerk-level rows keep authority of both signs
 
 
 class Rows(NamedTuple):

@@ -70,6 +70,9 @@ class SpeedTerms(NamedTuple):
     a1: Array
     g0: Array
     b: Array
+    da1: Array | None = None  # u-derivatives (speed_terms(d, rate=True)), for τ̇ in closed form
+    dg0: Array | None = None
+    db: Array | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,14 +168,37 @@ class Robot:
         _, b2 = jax.jvp(self.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
         return TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
 
-    def speed_terms(self, d) -> SpeedTerms:
-        """Coefficients of τ(u̇, ü) on the path at d: two MJX evaluations, then any u̇ is cheap."""
-        q, f1 = d.f, d.f1
+    def _speed_terms(self, q, f1, f2) -> SpeedTerms:
         zero = jnp.zeros_like(f1)
         g0 = self.inverse_dynamics(q, zero, zero)
-        tau1, a1 = jax.jvp(lambda a: self.inverse_dynamics(q, f1, a), (d.f2,), (f1,))
+        tau1, a1 = jax.jvp(lambda a: self.inverse_dynamics(q, f1, a), (f2,), (f1,))
         b = tau1 - g0 - self.model.dof_damping * f1 - self.coulomb * jnp.tanh(f1 / self.eps)
         return SpeedTerms(a1, g0, b)
+
+    def speed_terms(self, d, rate: bool = False) -> SpeedTerms:
+        """Coefficients of τ(u̇, ü) on the path at d: two MJX evaluations, then any u̇ is cheap.
+
+        ``rate``: also their u-derivatives (one jvp along the path, tangent f', f'', f''').
+        """
+        if not rate:
+            return self._speed_terms(d.f, d.f1, d.f2)
+        st, dst = jax.jvp(self._speed_terms, (d.f, d.f1, d.f2), (d.f1, d.f2, d.f3))
+        return st._replace(da1=dst.a1, dg0=dst.g0, db=dst.b)
+
+    def rate_at_speed(self, st: SpeedTerms, d, v) -> tuple[Array, Array]:
+        """(β, γ) of τ̇ = a1·u⃛ + β·ü + γ on the path at speed v (``st`` with ``rate=True``).
+
+        Differentiating τ = a1(u)·ü + g0(u) + b(u)·v² + V₁q̇ + V₂tanh(q̇/ε) along the path
+        (q̇ = f'v, q̈ = f''v² + f'ü), with w = V₁ + V₂sech²(q̇/ε)/ε:
+        β = (a1' + 2b)·v + w·f' and γ = b'·v³ + g0'·v + w·f''·v². It is the τ̇ of (31)
+        (the jvp in :meth:`terms`) in closed form, so any v costs no MJX evaluation.
+        """
+        v_ = v[..., None]
+        fv = d.f1 * v_
+        w = self.model.dof_damping + self.coulomb * (1.0 - jnp.tanh(fv / self.eps) ** 2) / self.eps
+        beta = (st.da1 + 2.0 * st.b) * v_ + w * d.f1
+        gamma = st.db * v_**3 + st.dg0 * v_ + w * d.f2 * v_**2
+        return beta, gamma
 
     def torque_at_speed(self, st: SpeedTerms, d, v) -> Array:
         """The ü-independent part of τ on the path at speed v (the a2 of (22) with e = 0)."""

@@ -47,10 +47,15 @@ class Scaler:
     lookahead_safety: factor ∈ (0, 1] on the braking capability the look-ahead assumes.
     feasibility_margin: κ ∈ [0, 1), or a negative value to switch it off. R⁺ is lowered to
       the largest u̇ at which the acceleration interval [S⁻, S⁺] (joint acceleration,
-      torque and path rows along the path) still contains [−κ m, κ m], with m the smaller
-      of −S⁻ and S⁺ at u̇ = 0. It is the maximum-velocity curve of the acceleration rows, with a margin
-      (the thesis' local bound-scaling R̃⁺, FILTER.md §8). Without it, the f''u̇² and
-      Coriolis terms can make S⁻ > 0 at high speed: the filter could then only accelerate.
+      torque and path rows along the path, and the jerk-margin rows below) still contains
+      [−κ m, κ m], with m the smaller of −S⁻ and S⁺ at u̇ = 0. It is the maximum-velocity
+      curve of the acceleration rows, with a margin (the thesis' local bound-scaling R̃⁺,
+      FILTER.md §8). Without it, the f''u̇² and Coriolis terms can make S⁻ > 0 at high
+      speed: the filter could then only accelerate.
+    jerk_margin: κ_j ∈ [0, 1), or negative to switch it off: the fraction of each two-sided
+      jerk-level limit (joint jerk, torque rate) kept free at u⃛ = 0, which bounds ü (the
+      thesis' thresholds Ũ on the jerk bounds, :func:`_jerk_authority`). Without it, the
+      f'''u̇³ and torque-rate terms can make U⁻ > 0: the filter could then not brake.
     """
 
     path: Path
@@ -64,12 +69,13 @@ class Scaler:
     lookahead_horizon: Array | float = 0.5
     lookahead_safety: Array | float = 0.8
     feasibility_margin: Array | float = 0.1
+    jerk_margin: Array | float = 0.2
 
 
 jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
-                 "lookahead_safety", "feasibility_margin"],
+                 "lookahead_safety", "feasibility_margin", "jerk_margin"],
     meta_fields=["predictive", "lookahead_points"],
 )
 
@@ -138,7 +144,8 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     """Bounds estimator at the state (u, u̇, ü): (BoundsReport, PathDerivatives, extras).
 
     Velocity and acceleration rows are taken at the predicted next state when
-    ``scaler.predictive``; jerk rows always at the current state, where the jerk is applied.
+    ``scaler.predictive``; jerk rows at the current state, where the jerk is applied, and
+    (predictive) also at the end of the period (:func:`_end_rows`).
     In controller mode (``measurement`` given) the predicted rows keep the measurement:
     they describe the torque the controller commands at t_k for the set-point u_{k+1}
     (see :mod:`jaxscale._simulate`).
@@ -170,17 +177,50 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
             c = pred.a1 + h * da2
             d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
             jerk = jerk + [_bounds.Rows(_bounds.Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]
-    report = _bounds.estimate(vel, acc, jerk)
-    if scaler.robot is not None:
-        report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report)
-    v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max)
+    st = _speed_terms(scaler, d_vel)
+    jerk_end = []
+    if scaler.predictive:
+        # model-based torque-rate row at t_{k+1}; in controller mode only the kinematic one
+        st_end = st if measurement is None else None
+        jerk_end = _end_rows(scaler, d_vel, du_p, ddu, st_end, T)
+    report = _bounds.estimate(vel, acc, jerk + jerk_end)
+    report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report, (d_vel, st))
+    v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
-        report = _lookahead(scaler, u, du, ddu, report)
+        report = _lookahead(scaler, u, du, ddu, report, d_vel, st)
     return report, d, extra
 
 
-def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, report):
+_ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
+
+
+def _end_rows(scaler: Scaler, d, v, ddu, st, T):
+    """Jerk-level rows at the end of the period, t_{k+1}, where ü_{k+1} = ü + T·u⃛.
+
+    The jerk u⃛ is held over the period while u, u̇, ü move; the joint jerk and the torque
+    rate at its end differ from their values at t_k by O(T·u⃛), and by a jump where f'''
+    jumps (a spline knot). These rows, at the predicted (u_{k+1}, u̇_{k+1}) with u⃛ = 0 and
+    exact in ü_{k+1}, bound them there too (closed form, :func:`_jerk_rows_at`)."""
+    rows, betas = _jerk_rows_at(scaler, d, v, st)
+    a = ddu[..., None]
+    return [r._replace(c=r.c + T * bt, d=r.d + bt * a) for r, bt in zip(rows[1:], betas[1:], strict=True)]
+
+
+def _margin_rows(rows, betas, gammas, k):
+    """Jerk-level rows lo ≤ c·u⃛ + β·ü + γ ≤ hi as rows on ü at u⃛ = 0 that keep a fraction
+    k of each two-sided limit free: lo + k|lo| ≤ β·ü + γ ≤ hi − k|hi| (one-sided: no row)."""
+    out = []
+    for r, beta, gamma in zip(rows, betas, gammas, strict=True):
+        lo, hi = jnp.broadcast_to(r.lo, gamma.shape), jnp.broadcast_to(r.hi, gamma.shape)
+        two_sided = (lo < 0) & (hi > 0) & (jnp.abs(lo) < _bounds.BIG) & (hi < _bounds.BIG)
+        lo_m = jnp.where(two_sided, lo + k * jnp.abs(lo), -jnp.inf)
+        hi_m = jnp.where(two_sided, hi - k * jnp.abs(hi), jnp.inf)
+        out.append(_bounds.Rows(r.kind, beta, gamma, lo_m, hi_m))
+    return out
+
+
+def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, report, anticipate=None):
     """Acceleration bounds that keep jerk authority of both signs (thesis ch. 2 thresholds).
 
     Each jerk-level row reads lo ≤ c·u⃛ + β·ü + γ ≤ hi: its offset is affine in ü (kinematic
@@ -188,9 +228,11 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     offset nears one of its limits, every admissible jerk has one sign — with torque-rate
     limits at speed, U⁻ > 0: ü can only grow and the motion runs away (measured on random
     RP splines). ü is therefore also bounded so that each row keeps a fraction κ
-    (``feasibility_margin``) of its limit free on both sides at u⃛ = 0:
+    (``jerk_margin``) of its limit free on both sides at u⃛ = 0:
     lo + κ|lo| ≤ β·ü + γ ≤ hi − κ|hi|, intersected into [S̃⁻, S̃⁺] and applied to S± (binding
-    kind FEASIBILITY). β comes from one jvp of the rows in ü (exact: the offsets are affine).
+    kind JERK_MARGIN). β comes from one jvp of the rows in ü (exact: the offsets are affine).
+    The same rows at speed v, in closed form (:func:`_authority_rows`), enter the
+    feasibility bound R̃⁺, so that the speed is lowered before they close.
     """
     def jerk_d(a):
         _, _, rows, _ = _levels(scaler, d, du, a, measurement, rate=not discrete)
@@ -201,27 +243,49 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     # (measured: it made the closed loop's gain sensitivities 20× off their differences).
     n_cont = len(jerk) - (1 if discrete else 0)
     _, betas = jax.jvp(jerk_d, (ddu,), (jnp.ones_like(ddu),))
-    k = jnp.maximum(scaler.feasibility_margin, 0.0)
-    rows = []
-    for r, beta in zip(jerk[:n_cont], betas[:n_cont], strict=True):
-        lo, hi = jnp.broadcast_to(r.lo, r.d.shape), jnp.broadcast_to(r.hi, r.d.shape)
-        two_sided = (lo < 0) & (hi > 0) & (jnp.abs(lo) < _bounds.BIG) & (hi < _bounds.BIG)
-        lo_m = jnp.where(two_sided, lo + k * jnp.abs(lo), -jnp.inf)
-        hi_m = jnp.where(two_sided, hi - k * jnp.abs(hi), jnp.inf)
-        gamma = r.d - beta * ddu[..., None]
-        rows.append(_bounds.Rows(r.kind, beta, gamma, lo_m, hi_m))
-    iv = _bounds.intersect(rows)
+    k = jnp.maximum(scaler.jerk_margin, 0.0)
+    rows, betas = jerk[:n_cont], betas[:n_cont]
+    gammas = [r.d - beta * ddu[..., None] for r, beta in zip(rows, betas, strict=True)]
+    margin = _margin_rows(rows, betas, gammas, k)
     b = report.bounds
-    on = scaler.feasibility_margin >= 0
-    lo_new = jnp.where(on & (iv.lo > b.ddu_min), iv.lo, b.ddu_min)
-    hi_new = jnp.where(on & (iv.hi < b.ddu_max), iv.hi, b.ddu_max)
-    kind = report.binding.kind
-    feas = int(_bounds.Kind.FEASIBILITY)
-    kind = kind.at[..., 2].set(jnp.where(lo_new != b.ddu_min, feas, kind[..., 2]))
-    kind = kind.at[..., 3].set(jnp.where(hi_new != b.ddu_max, feas, kind[..., 3]))
+    ant_rows = []
+    if anticipate is not None:
+        # The margin rows move with u̇: while ü is ramped to 0 with the jerk now available,
+        # h = |ü|/J, the speed reaches u̇ + ü·h/2. The rows at that speed (closed form, at
+        # the predicted point) bound ü as well, so that ü is lowered before the rows close
+        # — measured on random RP splines: the torque-rate offset β(u̇)·ü grew faster than
+        # the margin's jerk could follow, until U⁻ > 0 (a runaway).
+        d_p, st_p = anticipate
+        J = jnp.where(ddu > 0, -b.dddu_min, b.dddu_max)
+        h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
+        v_h = jnp.maximum(du + 0.5 * ddu * h, 0.0)
+        ant_rows = _authority_rows(scaler, d_p, v_h, st_p)
+        margin = margin + ant_rows
+    if not margin:  # no two-sided jerk-level limit
+        return report
+    iv = _bounds.intersect(margin)
+    lo, hi, j_lo, j_hi = iv.lo, iv.hi, iv.joint_lo, iv.joint_hi
+    if ant_rows:
+        # only towards ü = 0: the anticipated rows lower S⁺ while ü > 0 (raise S⁻ while
+        # ü < 0), never below 0 (above 0): they must not force an acceleration
+        now = _bounds.intersect(margin[:len(margin) - len(ant_rows)]) if len(margin) > len(ant_rows) else None
+        ant = _bounds.intersect(ant_rows)
+        lo_now = -jnp.inf if now is None else now.lo
+        hi_now = jnp.inf if now is None else now.hi
+        hi = jnp.where(ddu > 0, jnp.minimum(hi_now, jnp.maximum(ant.hi, 0.0)), hi_now)
+        lo = jnp.where(ddu < 0, jnp.maximum(lo_now, jnp.minimum(ant.lo, 0.0)), lo_now)
+    on = scaler.jerk_margin >= 0
+    lo_new = jnp.where(on & (lo > b.ddu_min), lo, b.ddu_min)
+    hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
+    kind, joint = report.binding.kind, report.binding.joint
+    jm = int(_bounds.Kind.JERK_MARGIN)
+    set_lo, set_hi = lo_new != b.ddu_min, hi_new != b.ddu_max
+    kind = kind.at[..., 2].set(jnp.where(set_lo, jm, kind[..., 2])).at[..., 3].set(jnp.where(set_hi, jm, kind[..., 3]))
+    joint = joint.at[..., 2].set(jnp.where(set_lo, j_lo, joint[..., 2])).at[..., 3].set(
+        jnp.where(set_hi, j_hi, joint[..., 3]))
     empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
     return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new),
-                           binding=report.binding._replace(kind=kind), empty=empty)
+                           binding=_bounds.Binding(kind, joint), empty=empty)
 
 
 def resolve_crossed(bounds: Bounds) -> Bounds:
@@ -235,18 +299,52 @@ def resolve_crossed(bounds: Bounds) -> Bounds:
                            ddu_max=jnp.where(crossed, s, bounds.ddu_max))
 
 
-def _acc_interval(scaler: Scaler, d, v, st):
-    """Acceleration interval along the path at speed v (model-based), for the feasibility test."""
+def _jerk_rows_at(scaler: Scaler, d, v, st):
+    """Jerk-level rows at speed v as affine functions of ü, in closed form: (rows with their
+    offset at ü = 0, the offsets' slopes β). Path rows lo ≤ u⃛ ≤ hi (β = 0), joint jerk
+    f'·u⃛ + 3f''v·ü + f'''v³, and (model-based, ``st`` with rate terms) torque rate
+    a1·u⃛ + β(v)·ü + γ(v) (:meth:`Robot.rate_at_speed`)."""
+    lim, pl = scaler.limits, scaler.path_limits
+    v_ = v[..., None]
+    one = jnp.ones_like(v_)
+    rows = [_bounds.Rows(_bounds.Kind.PATH, one, 0.0 * one, jnp.asarray(pl.dddu.lo)[..., None],
+                         jnp.asarray(pl.dddu.hi)[..., None])]
+    betas = [0.0 * one]
+    if lim.qddd is not None:
+        rows.append(_bounds.Rows(_bounds.Kind.JERK, d.f1, d.f3 * v_**3, lim.qddd.lo, lim.qddd.hi))
+        betas.append(3.0 * d.f2 * v_)
+    if st is not None and st.da1 is not None and lim.taud is not None:
+        beta, gamma = scaler.robot.rate_at_speed(st, d, v)
+        rows.append(_bounds.Rows(_bounds.Kind.TORQUE_RATE, st.a1, gamma, lim.taud.lo, lim.taud.hi))
+        betas.append(beta)
+    return rows, betas
+
+
+def _authority_rows(scaler: Scaler, d, v, st):
+    """The rows of :func:`_jerk_authority` at speed v (closed form, :func:`_jerk_rows_at`)."""
+    rows, betas = _jerk_rows_at(scaler, d, v, st)
+    k = jnp.maximum(scaler.jerk_margin, 0.0)
+    margin = _margin_rows(rows[1:], betas[1:], [r.d for r in rows[1:]], k)
+    off = scaler.jerk_margin < 0
+    return [r._replace(lo=jnp.where(off, -jnp.inf, r.lo), hi=jnp.where(off, jnp.inf, r.hi)) for r in margin]
+
+
+def _acc_interval(scaler: Scaler, d, v, st, authority: bool = True):
+    """Acceleration interval along the path at speed v (model-based), for the feasibility test:
+    joint acceleration, path and torque rows, and (``authority``) the jerk-authority rows."""
     _, _, acc, _ = _kinematic_levels(scaler, d, v, jnp.zeros_like(v))
     if st is not None and scaler.limits.tau is not None:
         tau = scaler.limits.tau
         acc = acc + [_bounds.Rows(_bounds.Kind.TORQUE, st.a1, scaler.robot.torque_at_speed(st, d, v), tau.lo, tau.hi)]
+    if authority:
+        acc = acc + _authority_rows(scaler, d, v, st)
     return _bounds.intersect(acc)
 
 
 def _speed_terms(scaler: Scaler, d):
-    if scaler.robot is not None and scaler.limits.tau is not None:
-        return scaler.robot.speed_terms(d)
+    lim = scaler.limits
+    if scaler.robot is not None and (lim.tau is not None or lim.taud is not None):
+        return scaler.robot.speed_terms(d, rate=lim.taud is not None)
     return None
 
 
@@ -319,18 +417,20 @@ def _max_speed_to_brake(w, delta, A, J, iters: int = 30):
     return jnp.where(active, newton, v0 + (w - w0))
 
 
-def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport) -> BoundsReport:
+def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) -> BoundsReport:
     """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
 
-    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·i/N
+    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·(i/N)²
     (w = 0 at the path end u_end, where the motion must stop).
-    With a braking deceleration A and jerk J (the smallest authority −S⁻, −U⁻ found now —
-    all rows, torque included — and at the preview points at speed w_i (−S⁻ from the
-    acceleration and torque rows, whose speed terms the feasibility bound evaluates there
-    anyway, −U⁻ from the kinematic jerk rows), times ``lookahead_safety``, the distance to
+    With a braking deceleration A and jerk J, times ``lookahead_safety``, the distance to
     brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
     the symmetric jerk-limited velocity change; R⁺ is lowered to the largest v that brakes
-    to every w_i within u_i − u.
+    to every w_i within u_i − u. A is the smallest −S⁻ found now and at the preview points,
+    at the speed braking passes them with (≤ min(w_i, u̇)): acceleration, torque and
+    jerk-margin rows. J is the smallest jerk authority of both signs now and at the preview
+    points with ü at 0 and at −A (the jerk-level rows are affine in ü, so these are the
+    extremes): joint jerk, path and, in closed form from the speed terms, torque-rate rows.
+    Where deep braking leaves little jerk, plans with A/2 and A/4 are tried too.
 
     A positive acceleration ü cannot be removed at once: braking can only start after the
     ramp ü → 0 (t₀ = ü/J), over which u advances by s₀ = u̇t₀ + üt₀²/2. The braking
@@ -355,26 +455,55 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport) -> BoundsReport
     frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2  # dense near u: a falling bound
     delta = s0 + jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
     ui = jnp.minimum(u + delta, u_end)
-    delta = jnp.maximum(ui - u - s0, 0.0)
+    # R⁺ bounds u̇_{k+1}, the speed at u_{k+1}: distances are measured from there (predictive)
+    u_next = u + scaler.dt * du + 0.5 * scaler.dt**2 * ddu if scaler.predictive else u
+    delta = jnp.maximum(ui - u_next - s0, 0.0)
+    v_peak = jnp.maximum(du, 0.0) + 0.5 * jnp.maximum(ddu, 0.0) * t0  # speed once ü ramped to 0
 
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
         _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))  # velocity rows are kinematic
         st = _speed_terms(scaler, d)
         w = _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=st)
-        _, _, _, jerk = _kinematic_levels(scaler, d, w, jnp.zeros_like(du))
-        # braking authority at the preview point at speed w: joint acceleration, path and
-        # torque rows (torque at speed w from the speed terms already evaluated for w)
-        return w, _acc_interval(scaler, d, w, st).lo, _bounds.intersect(jerk).lo
+        # Braking passes this point at a speed no higher than w or the peak speed: the
+        # braking authority is taken there — joint acceleration, path and torque rows
+        # (speed terms already evaluated) and the jerk-level rows as affine functions of ü.
+        s = jnp.minimum(w, v_peak)
+        rows, betas = _jerk_rows_at(scaler, d, s, st)
+        return w, _acc_interval(scaler, d, s, st).lo, [tuple(r[1:]) for r in rows], betas
 
-    w, s_lo, u_lo = jax.vmap(bounds_at)(ui)
+    w, s_lo, arrays, betas = jax.vmap(bounds_at)(ui)
+    kinds = [r.kind for r in _jerk_rows_at(scaler, d_now, du, st_now)[0]]
+    rows = [_bounds.Rows(k, *a) for k, a in zip(kinds, arrays, strict=True)]
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
-    A = scaler.lookahead_safety * jnp.minimum(-b.ddu_min, jnp.min(-s_lo))
-    J = scaler.lookahead_safety * jnp.minimum(-b.dddu_min, jnp.min(-u_lo))
-    A, J = jnp.maximum(A, tiny), jnp.maximum(J, tiny)
     w = jnp.maximum(w, 0.0)
-    v = _max_speed_to_brake(w, delta, A, J)
-    return _lower_du_max(report, jnp.min(v), _bounds.Kind.LOOKAHEAD)
+    # Braking to point i crosses only the points before it: its deceleration A_i and jerk
+    # J_i are the smallest authorities now and over points 0…i (prefix minima).
+    safety = scaler.lookahead_safety
+    A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, lax.cummin(-s_lo, axis=0)), tiny)
+    # Jerk authority of both signs while ü runs between 0 and −A: the rows are affine in ü,
+    # so the interval's ends are extreme at ü = 0 or ü = −A (now and at the preview points;
+    # point j ≤ i evaluated at its own A_j ≥ A_i covers [−A_i, 0]). A deep deceleration can
+    # leave little jerk (a torque-rate row's β·ü term): plans with A/2 and A/4 are tried
+    # too, and the fastest kept.
+    rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
+    per_point = jnp.ones(ui.shape + (1,), du.dtype)
+
+    def authority(a):  # a: (n + 1,) accelerations, one per preview point
+        a_ = a[:, None]
+        ahead = [r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)]
+        now = [r._replace(c=r.c * per_point, d=r.d + bt * a_) for r, bt in zip(rows_now, betas_now, strict=True)]
+        iv, iv_now = _bounds.intersect(ahead), _bounds.intersect(now)
+        return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
+
+    j0 = authority(jnp.zeros_like(A))
+    v = jnp.zeros_like(du)
+    for frac in (1.0, 0.5, 0.25):
+        A_c = frac * A
+        J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
+        J_c = jnp.maximum(safety * J_c, tiny)
+        v = jnp.maximum(v, jnp.min(_max_speed_to_brake(w, delta, A_c, J_c)))
+    return _lower_du_max(report, v, _bounds.Kind.LOOKAHEAD)
 
 
 def reference_at(time_law: TimeLaw, t, u_end) -> Reference:

@@ -29,7 +29,9 @@ def test_scale_writes_npz_with_the_documented_arrays(tmp_path):
     for k in ("t", "u", "du", "ddu", "dddu", "q", "dq", "ddq", "dddq",
               "du_min", "du_max", "ddu_min", "ddu_max", "dddu_min", "dddu_max"):
         assert k in z.files
-    assert z["u"][-1] == pytest.approx(1.0, abs=1e-9)  # stopped when u reached the end
+    # stopped when u reached the end: the filter tracks the look-ahead's falling R⁺ with a
+    # one-period lag, so u may pass u_end by a fraction of u̇·T (measured: 7e-8)
+    assert z["u"][-1] == pytest.approx(1.0, abs=1e-6)
     assert np.max(np.abs(z["dq"])) <= 1.0 + 1e-9
     np.testing.assert_allclose(np.diff(z["t"]), 0.001)
 
