@@ -248,39 +248,38 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     gammas = [r.d - beta * ddu[..., None] for r, beta in zip(rows, betas, strict=True)]
     margin = _margin_rows(rows, betas, gammas, k)
     b = report.bounds
-    ant_rows = []
+    iv = _bounds.intersect(margin)  # margin always holds the path row
+    lo, hi = iv.lo, iv.hi
+    k_lo = k_hi = jnp.full(lo.shape, int(_bounds.Kind.JERK_MARGIN))
+    j_lo, j_hi = iv.joint_lo, iv.joint_hi
     if anticipate is not None:
-        # The margin rows move with u̇: while ü is ramped to 0 with the jerk now available,
-        # h = |ü|/J, the speed reaches u̇ + ü·h/2. The rows at that speed (closed form, at
-        # the predicted point) bound ü as well, so that ü is lowered before the rows close
-        # — measured on random RP splines: the torque-rate offset β(u̇)·ü grew faster than
-        # the margin's jerk could follow, until U⁻ > 0 (a runaway).
+        # The rows move with u̇: while ü is ramped to 0 with the jerk now available,
+        # h = |ü|/J, the speed reaches u̇ + ü·h/2. The acceleration interval there (joint
+        # acceleration, torque, path and jerk-margin rows, closed form at the predicted point)
+        # bounds ü as well, so that ü is lowered before the rows close. Measured on random RP
+        # splines: the torque-rate offset β(u̇)·ü grew faster than the margin's jerk could
+        # follow, until U⁻ > 0 (a runaway); and S⁺ of a torque row fell with u̇ faster than
+        # the jerk-limited ü, τ 2.4 % over. Only towards ü = 0: S⁺ is lowered while ü > 0
+        # (S⁻ raised while ü < 0), never below 0 (above 0): no acceleration is forced.
         d_p, st_p = anticipate
         J = jnp.where(ddu > 0, -b.dddu_min, b.dddu_max)
         h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
         v_h = jnp.maximum(du + 0.5 * ddu * h, 0.0)
-        ant_rows = _authority_rows(scaler, d_p, v_h, st_p)
-        margin = margin + ant_rows
-    if not margin:  # no two-sided jerk-level limit
-        return report
-    iv = _bounds.intersect(margin)
-    lo, hi, j_lo, j_hi = iv.lo, iv.hi, iv.joint_lo, iv.joint_hi
-    if ant_rows:
-        # only towards ü = 0: the anticipated rows lower S⁺ while ü > 0 (raise S⁻ while
-        # ü < 0), never below 0 (above 0): they must not force an acceleration
-        now = _bounds.intersect(margin[:len(margin) - len(ant_rows)]) if len(margin) > len(ant_rows) else None
-        ant = _bounds.intersect(ant_rows)
-        lo_now = -jnp.inf if now is None else now.lo
-        hi_now = jnp.inf if now is None else now.hi
-        hi = jnp.where(ddu > 0, jnp.minimum(hi_now, jnp.maximum(ant.hi, 0.0)), hi_now)
-        lo = jnp.where(ddu < 0, jnp.maximum(lo_now, jnp.minimum(ant.lo, 0.0)), lo_now)
+        ant = _acc_interval(scaler, d_p, v_h, st_p)
+        feas = int(_bounds.Kind.FEASIBILITY)
+        use_hi = (ddu > 0) & (jnp.maximum(ant.hi, 0.0) < hi)
+        use_lo = (ddu < 0) & (jnp.minimum(ant.lo, 0.0) > lo)
+        hi = jnp.where(use_hi, jnp.maximum(ant.hi, 0.0), hi)
+        lo = jnp.where(use_lo, jnp.minimum(ant.lo, 0.0), lo)
+        k_hi, j_hi = jnp.where(use_hi, feas, k_hi), jnp.where(use_hi, ant.joint_hi, j_hi)
+        k_lo, j_lo = jnp.where(use_lo, feas, k_lo), jnp.where(use_lo, ant.joint_lo, j_lo)
     on = scaler.jerk_margin >= 0
     lo_new = jnp.where(on & (lo > b.ddu_min), lo, b.ddu_min)
     hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
     kind, joint = report.binding.kind, report.binding.joint
-    jm = int(_bounds.Kind.JERK_MARGIN)
     set_lo, set_hi = lo_new != b.ddu_min, hi_new != b.ddu_max
-    kind = kind.at[..., 2].set(jnp.where(set_lo, jm, kind[..., 2])).at[..., 3].set(jnp.where(set_hi, jm, kind[..., 3]))
+    kind = kind.at[..., 2].set(jnp.where(set_lo, k_lo, kind[..., 2])).at[..., 3].set(
+        jnp.where(set_hi, k_hi, kind[..., 3]))
     joint = joint.at[..., 2].set(jnp.where(set_lo, j_lo, joint[..., 2])).at[..., 3].set(
         jnp.where(set_hi, j_hi, joint[..., 3]))
     empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
@@ -470,9 +469,12 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
         # (speed terms already evaluated) and the jerk-level rows as affine functions of ü.
         s = jnp.minimum(w, v_peak)
         rows, betas = _jerk_rows_at(scaler, d, s, st)
-        return w, _acc_interval(scaler, d, s, st).lo, [tuple(r[1:]) for r in rows], betas
+        # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
+        # will have been ramped to 0
+        peak = _acc_interval(scaler, d, v_peak, st)
+        return w, _acc_interval(scaler, d, s, st).lo, [tuple(r[1:]) for r in rows], betas, (peak.hi, peak.joint_hi)
 
-    w, s_lo, arrays, betas = jax.vmap(bounds_at)(ui)
+    w, s_lo, arrays, betas, (peak_hi, peak_joint) = jax.vmap(bounds_at)(ui)
     kinds = [r.kind for r in _jerk_rows_at(scaler, d_now, du, st_now)[0]]
     rows = [_bounds.Rows(k, *a) for k, a in zip(kinds, arrays, strict=True)]
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
@@ -503,6 +505,17 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
         J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
         J_c = jnp.maximum(safety * J_c, tiny)
         v = jnp.maximum(v, jnp.min(_max_speed_to_brake(w, delta, A_c, J_c)))
+    # Anticipation along the path (cf. _jerk_authority, which anticipates in u̇ only): while
+    # ü > 0 is ramped to 0, u reaches u + s₀ at the peak speed; the acceleration rows there
+    # bound ü now (never below 0). Measured on random RP splines: a torque row's S⁺ fell
+    # with u faster than the torque-rate-limited ü could follow, τ 2 % over its limit.
+    s_hi = jnp.maximum(peak_hi[0], 0.0)
+    use = (ddu > 0) & (s_hi < b.ddu_max) & (scaler.jerk_margin >= 0)
+    feas = int(_bounds.Kind.FEASIBILITY)
+    kind = report.binding.kind.at[..., 3].set(jnp.where(use, feas, report.binding.kind[..., 3]))
+    joint = report.binding.joint.at[..., 3].set(jnp.where(use, peak_joint[0], report.binding.joint[..., 3]))
+    report = report._replace(bounds=b._replace(ddu_max=jnp.where(use, s_hi, b.ddu_max)),
+                             binding=_bounds.Binding(kind, joint))
     return _lower_du_max(report, v, _bounds.Kind.LOOKAHEAD)
 
 
