@@ -12,8 +12,8 @@ Re-checked outside jaxscale's own numbers:
   sampled positions q (an average of the continuous derivative over the stencil, so it lies
   inside the limits whenever the motion does);
 - torque by MuJoCo's C ``mj_inverse`` (+ the model's Coulomb term) at the samples where
-  jaxscale's own |τ|/limit and |τ̇|/limit are largest, and τ̇ by central differences of the C
-  torque around the latter.
+  jaxscale's own τ and τ̇ use the largest fraction of their limits (τ/τ⁺ for τ ≥ 0, τ/τ⁻
+  below), and τ̇ by central differences of the C torque around the latter.
 Counted per case: violation beyond ``--tol`` (fraction of the limit's range) of each limit,
 NaN anywhere, not finished within the horizon, an empty bound interval.
 """
@@ -109,9 +109,12 @@ def run_chunk(robot, c, n_steps):
         "unfinished": ~finished, "empty": jnp.any(s.empty & valid[:, None]),
         "T": tr.traversal_time,
     }
-    # samples for the C-API torque re-check: largest |τ|/limit and |τ̇|/limit (jaxscale's numbers)
-    rt = jnp.max(jnp.abs(s.extra.tau) / jnp.maximum(jnp.abs(lim.tau.lo), lim.tau.hi), axis=1)
-    rd = jnp.max(jnp.abs(s.extra.dtau) / jnp.maximum(jnp.abs(lim.taud.lo), lim.taud.hi), axis=1)
+    # samples for the C-API torque re-check: where jaxscale's own τ and τ̇ use the largest
+    # fraction of their (asymmetric) limits, x/hi for x ≥ 0 and x/lo for x < 0
+    def used(x, l):
+        return jnp.max(jnp.where(x >= 0, x / l.hi, x / l.lo), axis=1)
+
+    rt, rd = used(s.extra.tau, lim.tau), used(s.extra.dtau, lim.taud)
     kt = jnp.argmax(jnp.where(valid, rt, -1.0))
     kd = jnp.clip(jnp.argmax(jnp.where(valid, rd, -1.0)), 1, n_steps - 2)
     idx = jnp.stack([kt, kd - 1, kd, kd + 1])
@@ -166,6 +169,14 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
             "worst": worst, "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0}
 
 
+def row(r: dict) -> str:
+    c, w = r["counts"], r["worst"]
+    return (f"| {r['robot']} | {r['cases']} | {c['qd']} | {c['qdd']} | {c['qddd']} | {c['tau']} | {c['taud']} | "
+            f"{c['nan']} | {c['unfinished']} | {c['empty']} | "
+            + " ".join(f"{w[k]:.1e}" for k in ("qd", "qdd", "qddd", "tau", "taud"))
+            + f" | {r['traversal_time_median']:.3f} | {r['seconds']:.0f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=100000, help="total, split evenly over the robots")
@@ -177,20 +188,16 @@ def main() -> None:
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
     a = ap.parse_args()
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
-    res = [run(r, a.cases // len(a.robots), a.chunk, a.seed + i, a.tol, max_seconds=a.max_seconds)
-           for i, r in enumerate(a.robots)]
-    print("| robot | cases | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval | worst (q̇ q̈ q⃛ τ τ̇) "
-          "| median T [s] | s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for r in res:
-        c, w = r["counts"], r["worst"]
-        print(f"| {r['robot']} | {r['cases']} | {c['qd']} | {c['qdd']} | {c['qddd']} | {c['tau']} | {c['taud']} | "
-              f"{c['nan']} | {c['unfinished']} | {c['empty']} | "
-              + " ".join(f"{w[k]:.1e}" for k in ("qd", "qdd", "qddd", "tau", "taud"))
-              + f" | {r['traversal_time_median']:.3f} | {r['seconds']:.0f} |")
-    if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+    header = ("| robot | cases | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval | worst (q̇ q̈ q⃛ τ τ̇) "
+              "| median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    res = []
+    for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
+        res.append(run(r, a.cases // len(a.robots), a.chunk, a.seed + i, a.tol, max_seconds=a.max_seconds))
+        print(header, row(res[-1]), sep="\n", flush=True)
+        if a.json:
+            with open(a.json, "w") as fh:
+                json.dump(res, fh, indent=1)
+    print(header, *map(row, res), sep="\n")
 
 
 if __name__ == "__main__":

@@ -148,8 +148,9 @@ def test_empty_acceleration_interval_is_diagnosed():
     assert ev.level == "acceleration" and 0.0 <= ev.t_first < 0.4 and ev.n_samples >= 1
     assert ev.lower == ("path", 0) or ev.lower[0] == "path"
     # S⁺ from joint 1's acceleration limit, or from its jerk limit (directly or through the
-    # jerk margin, which bounds ü so that the jerk rows keep authority of both signs)
-    assert ev.upper[0] in ("acceleration", "jerk", "jerk_margin") and ev.upper[1] in (0, 1)
+    # jerk margin, which bounds ü so that the jerk rows keep authority of both signs), or
+    # from the same rows anticipated where ü will have been ramped to 0 ("feasibility")
+    assert ev.upper[0] in ("acceleration", "jerk", "jerk_margin", "feasibility") and ev.upper[1] in (0, 1)
     assert ev.gap > 0 and "brakes" in ev.action and "acceleration interval empty" in str(ev)
     assert np.all(np.isfinite(np.asarray(tr.samples.u)))
 
