@@ -155,3 +155,21 @@ def test_controller_mode_terms_reduce_to_model_based_on_the_path_and_add_feedbac
     qdd0 = d.f2 * du**2
     want_a2 = ID(meas.q, meas.dq, qdd0) + kp * 0.001 + kv * dq_err
     np.testing.assert_allclose(np.asarray(t2.a2), np.asarray(want_a2), rtol=1e-12)
+
+
+def test_rate_at_speed_equals_the_jvp_torque_rate():
+    """τ̇ in closed form from the speed terms' u-derivatives (Robot.rate_at_speed, used by the
+    jerk margin and the look-ahead) against the jvp of (31) in Robot.terms."""
+    robot = js.load_robot("rp")
+    d = js.path_derivatives(js.rp_ellipse(), jnp.asarray(0.9))
+
+    @jax.jit
+    def both(v, a):
+        t = robot.terms(d, v, a)
+        beta, gamma = robot.rate_at_speed(robot.speed_terms(d, rate=True), d, v)
+        return t.b2, beta * a + gamma
+
+    for v, a in [(0.0, 1.0), (0.7, -2.0), (1.9, 3.0)]:
+        b2, closed = both(jnp.asarray(v), jnp.asarray(a))
+        np.testing.assert_allclose(closed, b2, rtol=1e-10, atol=1e-10)
+        assert float(jnp.max(jnp.abs(b2))) > 1.0  # a non-trivial rate
