@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._scaler import Scaler, Trajectory, scale
+from ._simulate import _violation
 from ._timelaw import TimeLaw
 
 Array = jax.Array
@@ -48,12 +49,8 @@ class CycleCheck(NamedTuple):
 
 
 def _excess(x, lim, mask):
-    if lim is None:
-        return jnp.zeros((), x.dtype)
-    lo, hi = jnp.asarray(lim.lo, x.dtype), jnp.asarray(lim.hi, x.dtype)
-    span = jnp.where(jnp.isfinite(hi - lo), hi - lo, 1.0)
-    e = jnp.maximum(jnp.maximum(x - hi, lo - x), 0.0) / span
-    return jnp.max(jnp.where(mask[:, None], e, 0.0))
+    """Worst excess over ``lim`` (fraction of its range) of the samples where ``mask``."""
+    return jnp.max(jnp.where(mask, _violation(x, lim), 0.0))
 
 
 def check_cycle(scaler: Scaler, trajectory: Trajectory) -> CycleCheck:

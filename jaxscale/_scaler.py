@@ -184,7 +184,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
         st_end = st if measurement is None else None
         jerk_end = _end_rows(scaler, d_vel, du_p, ddu, st_end, T)
     report = _bounds.estimate(vel, acc, jerk + jerk_end)
-    report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report, (d_vel, st))
+    report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report, d_vel, st)
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
@@ -220,7 +220,7 @@ def _margin_rows(rows, betas, gammas, k):
     return out
 
 
-def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, report, anticipate=None):
+def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, report, d_p, st_p):
     """Acceleration bounds that keep jerk authority of both signs (thesis ch. 2 thresholds).
 
     Each jerk-level row reads lo ≤ c·u⃛ + β·ü + γ ≤ hi: its offset is affine in ü (kinematic
@@ -250,29 +250,26 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     b = report.bounds
     iv = _bounds.intersect(margin)  # margin always holds the path row
     lo, hi = iv.lo, iv.hi
-    k_lo = k_hi = jnp.full(lo.shape, int(_bounds.Kind.JERK_MARGIN))
-    j_lo, j_hi = iv.joint_lo, iv.joint_hi
-    if anticipate is not None:
-        # The rows move with u̇: while ü is ramped to 0 with the jerk now available,
-        # h = |ü|/J, the speed reaches u̇ + ü·h/2. The acceleration interval there (joint
-        # acceleration, torque, path and jerk-margin rows, closed form at the predicted point)
-        # bounds ü as well, so that ü is lowered before the rows close. Measured on random RP
-        # splines: the torque-rate offset β(u̇)·ü grew faster than the margin's jerk could
-        # follow, until U⁻ > 0 (a runaway); and S⁺ of a torque row fell with u̇ faster than
-        # the jerk-limited ü, τ 2.4 % over. Only towards ü = 0: S⁺ is lowered while ü > 0
-        # (S⁻ raised while ü < 0), never below 0 (above 0): no acceleration is forced.
-        d_p, st_p = anticipate
-        J = jnp.where(ddu > 0, -b.dddu_min, b.dddu_max)
-        h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
-        v_h = jnp.maximum(du + 0.5 * ddu * h, 0.0)
-        ant = _acc_interval(scaler, d_p, v_h, st_p)
-        feas = int(_bounds.Kind.FEASIBILITY)
-        use_hi = (ddu > 0) & (jnp.maximum(ant.hi, 0.0) < hi)
-        use_lo = (ddu < 0) & (jnp.minimum(ant.lo, 0.0) > lo)
-        hi = jnp.where(use_hi, jnp.maximum(ant.hi, 0.0), hi)
-        lo = jnp.where(use_lo, jnp.minimum(ant.lo, 0.0), lo)
-        k_hi, j_hi = jnp.where(use_hi, feas, k_hi), jnp.where(use_hi, ant.joint_hi, j_hi)
-        k_lo, j_lo = jnp.where(use_lo, feas, k_lo), jnp.where(use_lo, ant.joint_lo, j_lo)
+    jm = int(_bounds.Kind.JERK_MARGIN)
+    # The rows move with u̇: while ü is ramped to 0 with the jerk now available, h = |ü|/J,
+    # the speed reaches u̇ + ü·h/2. The acceleration interval there (joint acceleration,
+    # torque, path and jerk-margin rows, closed form at the predicted point d_p with its speed
+    # terms st_p) bounds ü as well, so that ü is lowered before the rows close. Measured on
+    # random RP splines: the torque-rate offset β(u̇)·ü grew faster than the margin's jerk
+    # could follow, until U⁻ > 0 (a runaway); and S⁺ of a torque row fell with u̇ faster than
+    # the jerk-limited ü, τ 2.4 % over. Only towards ü = 0: S⁺ is lowered while ü > 0 (S⁻
+    # raised while ü < 0), never below 0 (above 0): no acceleration is forced.
+    J = jnp.where(ddu > 0, -b.dddu_min, b.dddu_max)
+    h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
+    v_h = jnp.maximum(du + 0.5 * ddu * h, 0.0)
+    ant = _acc_interval(scaler, d_p, v_h, st_p)
+    feas = int(_bounds.Kind.FEASIBILITY)
+    use_hi = (ddu > 0) & (jnp.maximum(ant.hi, 0.0) < hi)
+    use_lo = (ddu < 0) & (jnp.minimum(ant.lo, 0.0) > lo)
+    hi = jnp.where(use_hi, jnp.maximum(ant.hi, 0.0), hi)
+    lo = jnp.where(use_lo, jnp.minimum(ant.lo, 0.0), lo)
+    k_hi, j_hi = jnp.where(use_hi, feas, jm), jnp.where(use_hi, ant.joint_hi, iv.joint_hi)
+    k_lo, j_lo = jnp.where(use_lo, feas, jm), jnp.where(use_lo, ant.joint_lo, iv.joint_lo)
     on = scaler.jerk_margin >= 0
     lo_new = jnp.where(on & (lo > b.ddu_min), lo, b.ddu_min)
     hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
@@ -328,16 +325,14 @@ def _authority_rows(scaler: Scaler, d, v, st):
     return [r._replace(lo=jnp.where(off, -jnp.inf, r.lo), hi=jnp.where(off, jnp.inf, r.hi)) for r in margin]
 
 
-def _acc_interval(scaler: Scaler, d, v, st, authority: bool = True):
+def _acc_interval(scaler: Scaler, d, v, st):
     """Acceleration interval along the path at speed v (model-based), for the feasibility test:
-    joint acceleration, path and torque rows, and (``authority``) the jerk-authority rows."""
+    joint acceleration, path and torque rows, and the jerk-margin rows."""
     _, _, acc, _ = _kinematic_levels(scaler, d, v, jnp.zeros_like(v))
     if st is not None and scaler.limits.tau is not None:
         tau = scaler.limits.tau
         acc = acc + [_bounds.Rows(_bounds.Kind.TORQUE, st.a1, scaler.robot.torque_at_speed(st, d, v), tau.lo, tau.hi)]
-    if authority:
-        acc = acc + _authority_rows(scaler, d, v, st)
-    return _bounds.intersect(acc)
+    return _bounds.intersect(acc + _authority_rows(scaler, d, v, st))
 
 
 def _speed_terms(scaler: Scaler, d):
@@ -475,8 +470,8 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
         return w, _acc_interval(scaler, d, s, st).lo, [tuple(r[1:]) for r in rows], betas, (peak.hi, peak.joint_hi)
 
     w, s_lo, arrays, betas, (peak_hi, peak_joint) = jax.vmap(bounds_at)(ui)
-    kinds = [r.kind for r in _jerk_rows_at(scaler, d_now, du, st_now)[0]]
-    rows = [_bounds.Rows(k, *a) for k, a in zip(kinds, arrays, strict=True)]
+    rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
+    rows = [_bounds.Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
     w = jnp.maximum(w, 0.0)
     # Braking to point i crosses only the points before it: its deceleration A_i and jerk
@@ -488,7 +483,6 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     # point j ≤ i evaluated at its own A_j ≥ A_i covers [−A_i, 0]). A deep deceleration can
     # leave little jerk (a torque-rate row's β·ü term): plans with A/2 and A/4 are tried
     # too, and the fastest kept.
-    rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
     per_point = jnp.ones(ui.shape + (1,), du.dtype)
 
     def authority(a):  # a: (n + 1,) accelerations, one per preview point

@@ -62,9 +62,9 @@ def test_local_mechanism_with_lookahead_meets_the_limits_at_psi_one_and_saves_ti
     tr = _scale(ahead, LAW, N)
     excess, empty = fd_check(tr)
     assert excess < 1e-6 and empty == 0
-    # against ψ-scaling alone at its adapted value (0.95 × the edge 0.266: 3.4 s)
+    # against ψ-scaling alone at its adapted value (0.95 × the edge 0.266)
     t_psi = float(_scale(dataclasses.replace(off, psi=0.95 * 0.266), LAW, N).traversal_time)
-    assert float(tr.traversal_time) < 0.9 * t_psi  # measured 2.66 s against 3.25 s
+    assert float(tr.traversal_time) < 0.9 * t_psi  # measured 2.67 s against 3.49 s (example, ψ 0.252)
     # the local mechanism without the look-ahead reacts too late on this path
     excess_local, _ = fd_check(_scale(base, LAW, N))
     assert excess_local > 0.1
