@@ -15,16 +15,19 @@ from ._bounds import (
     Limit,
     PathLimits,
     Rows,
+    ToolLimits,
     limit,
     row_interval,
 )
 from ._controller import Controller, rp_gains
 from ._diagnostics import Event, diagnose
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
+from ._kinematics import Chain, forward_kinematics, kinematic_chain
 from ._montecarlo import Draws, Study, draw, load_study, run_sample, run_study, sample_closed_loop, write_study
 from ._path import (
     Path,
     PathDerivatives,
+    ToolDerivatives,
     path_derivatives,
     rp_ellipse,
     spline_path,
@@ -68,6 +71,7 @@ from ._timelaw import (
     piecewise_polynomial,
     stack_time_laws,
 )
+from ._tool import ToolPath, ik_path, sampled_tool_motion, tool_circle, tool_line, with_tool
 from ._tuning import Weights as TuningWeights
 from ._tuning import apply_params as apply_tuning_params
 from ._tuning import initial_params as tuning_initial_params

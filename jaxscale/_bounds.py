@@ -181,7 +181,35 @@ def kinematic_rows(f1, f2, f3, du, ddu, limits: JointLimits, path_limits: PathLi
     return vel, acc, jerk
 
 
-def estimate(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
+class ToolLimits(NamedTuple):
+    """Tool-frame limits (thesis (3.9)–(3.11)), each a :class:`Limit` of shape (6,) or None.
+
+    Components [v_x, v_y, v_z, ω_x, ω_y, ω_z] in the world frame: v: linear and angular
+    velocity (m/s, rad/s), a: acceleration, j: jerk. Use ±inf for an unlimited component.
+    """
+
+    v: Limit | None = None
+    a: Limit | None = None
+    j: Limit | None = None
+
+
+def tool_rows(g1, g2, g3, du, ddu, limits: ToolLimits):
+    """Tool rows of the three levels (thesis (3.9)–(3.11)), from the tool path's derivatives
+    g1…g3 (:class:`~jaxscale.ToolDerivatives`): twist g1·u̇, acceleration g2·u̇² + g1·ü,
+    jerk g3·u̇³ + 3g2·u̇ü + g1·u⃛ — the joint rows' form with f' → g1."""
+    du_, ddu_ = du[..., None], ddu[..., None]
+    vel, acc, jerk = [], [], []
+    if limits.v is not None:
+        vel.append(Rows(Kind.TOOL, g1, jnp.zeros_like(g1), limits.v.lo, limits.v.hi))
+    if limits.a is not None:
+        acc.append(Rows(Kind.TOOL, g1, g2 * du_**2, limits.a.lo, limits.a.hi))
+    if limits.j is not None:
+        jerk.append(Rows(Kind.TOOL, g1, g3 * du_**3 + 3.0 * g2 * du_ * ddu_, limits.j.lo, limits.j.hi))
+    return vel, acc, jerk
+
+
+def estimate(
+vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
     """Bounds (37)–(39) from the rows of each level, with binding rows and empty flags."""
     iv, ia, ij = intersect(vel), intersect(acc), intersect(jerk)
     bounds = Bounds(iv.lo, iv.hi, ia.lo, ia.hi, ij.lo, ij.hi)

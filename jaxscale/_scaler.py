@@ -20,7 +20,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from . import _bounds
-from ._bounds import BoundsReport, JointLimits, PathLimits
+from ._bounds import BoundsReport, JointLimits, PathLimits, ToolLimits
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
 from ._path import Path, path_derivatives
 from ._timelaw import TimeLaw, evaluate_time_law
@@ -56,6 +56,9 @@ class Scaler:
       jerk-level limit (joint jerk, torque rate) kept free at u⃛ = 0, which bounds ü (the
       thesis' thresholds Ũ on the jerk bounds, :func:`_jerk_authority`). Without it, the
       f'''u̇³ and torque-rate terms can make U⁻ > 0: the filter could then not brake.
+    tool_limits: limits on the tool's twist, acceleration and jerk (thesis (3.9)–(3.11));
+      the path must carry its tool pose (:func:`~jaxscale.ik_path`, :func:`~jaxscale.with_tool`).
+      ψ scales the tool velocity limits too.
     """
 
     path: Path
@@ -70,12 +73,13 @@ class Scaler:
     lookahead_safety: Array | float = 0.8
     feasibility_margin: Array | float = 0.1
     jerk_margin: Array | float = 0.2
+    tool_limits: ToolLimits | None = None
 
 
 jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
-                 "lookahead_safety", "feasibility_margin", "jerk_margin"],
+                 "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits"],
     meta_fields=["predictive", "lookahead_points"],
 )
 
@@ -124,7 +128,13 @@ def _kinematic_levels(scaler: Scaler, d, du, ddu):
     """(ψ-scaled joint limits, kinematic rows of the three levels) at d and (u̇, ü)."""
     limits = scaler.limits._replace(qd=_scaled(scaler.limits.qd, scaler.psi))
     pl = scaler.path_limits._replace(du=_scaled(scaler.path_limits.du, scaler.psi))
-    return (limits, *_bounds.kinematic_rows(d.f1, d.f2, d.f3, du, ddu, limits, pl))
+    vel, acc, jerk = _bounds.kinematic_rows(d.f1, d.f2, d.f3, du, ddu, limits, pl)
+    if scaler.tool_limits is not None:
+        tl = scaler.tool_limits._replace(v=_scaled(scaler.tool_limits.v, scaler.psi))
+        t = d.tool
+        tv, ta, tj = _bounds.tool_rows(t.g1, t.g2, t.g3, du, ddu, tl)
+        vel, acc, jerk = vel + tv, acc + ta, jerk + tj
+    return limits, vel, acc, jerk
 
 
 def _levels(scaler: Scaler, d, du, ddu, measurement, rate: bool = True):
@@ -298,7 +308,8 @@ def resolve_crossed(bounds: Bounds) -> Bounds:
 def _jerk_rows_at(scaler: Scaler, d, v, st):
     """Jerk-level rows at speed v as affine functions of ü, in closed form: (rows with their
     offset at ü = 0, the offsets' slopes β). Path rows lo ≤ u⃛ ≤ hi (β = 0), joint jerk
-    f'·u⃛ + 3f''v·ü + f'''v³, and (model-based, ``st`` with rate terms) torque rate
+    f'·u⃛ + 3f''v·ü + f'''v³, tool jerk (the same with f' → g1), and (model-based, ``st``
+    with rate terms) torque rate
     a1·u⃛ + β(v)·ü + γ(v) (:meth:`Robot.rate_at_speed`)."""
     lim, pl = scaler.limits, scaler.path_limits
     v_ = v[..., None]
@@ -309,6 +320,11 @@ def _jerk_rows_at(scaler: Scaler, d, v, st):
     if lim.qddd is not None:
         rows.append(_bounds.Rows(_bounds.Kind.JERK, d.f1, d.f3 * v_**3, lim.qddd.lo, lim.qddd.hi))
         betas.append(3.0 * d.f2 * v_)
+    tl = scaler.tool_limits
+    if tl is not None and tl.j is not None:
+        t = d.tool
+        rows.append(_bounds.Rows(_bounds.Kind.TOOL, t.g1, t.g3 * v_**3, tl.j.lo, tl.j.hi))
+        betas.append(3.0 * t.g2 * v_)
     if st is not None and st.da1 is not None and lim.taud is not None:
         beta, gamma = scaler.robot.rate_at_speed(st, d, v)
         rows.append(_bounds.Rows(_bounds.Kind.TORQUE_RATE, st.a1, gamma, lim.taud.lo, lim.taud.hi))

@@ -38,7 +38,8 @@ def _check_limit(name: str, lim: Limit | None, n: int, allow_inf: bool) -> None:
     for side in ("lo", "hi"):
         shape = np.shape(getattr(lim, side))
         if shape not in ((), (n,)):
-            raise ValueError(f"{name}.{side}: expected shape () or ({n},) for a {n}-joint path, got {shape}")
+            what = "tool twist components" if name.startswith("tool_limits") else f"{n}-joint path"
+            raise ValueError(f"{name}.{side}: expected shape () or ({n},) for the {what}, got {shape}")
     if _concrete(lim):
         lo, hi = np.asarray(lim.lo, float), np.asarray(lim.hi, float)
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
@@ -71,6 +72,12 @@ def check_scaler(scaler) -> None:
             raise ValueError("robot: torque or torque-rate limits need a robot model (Scaler(robot=...))")
     for field in ("du", "ddu", "dddu"):
         _check_limit(f"path_limits.{field}", getattr(scaler.path_limits, field), 1, allow_inf=True)
+    if scaler.tool_limits is not None:
+        if path.tool is None:
+            raise ValueError("tool_limits: the path has no tool pose; build it with js.ik_path(...) "
+                             "or attach the forward kinematics with js.with_tool(path, robot)")
+        for field in ("v", "a", "j"):
+            _check_limit(f"tool_limits.{field}", getattr(scaler.tool_limits, field), 6, allow_inf=True)
     if scaler.lookahead_points < 0:
         raise ValueError(f"lookahead_points: must be >= 0, got {scaler.lookahead_points}")
     if not _concrete((scaler.dt, scaler.psi, scaler.lookahead_horizon, scaler.lookahead_safety, path.u_end)):
