@@ -4,13 +4,17 @@
 
 Kinematic limits only (the thesis does not print its limits; these are ours:
 q̇ ∈ ±3 rad/s, q̈ ∈ ±30 rad/s², q⃛ ∈ ±150 rad/s³ on both joints), reference
-u_d = min(speed·t, 1) from rest — faster than the limits allow, as in the thesis. Four
+u_d = min(speed·t, 1) from rest — faster than the limits allow, as in the thesis. Six
 variants per path:
 
 - ``none``: no bound-scaling (feasibility and jerk margins off, ψ = 1);
-- ``local``: the local mechanism only (R̃⁺ and the jerk margin), ψ = 1;
 - ``psi``: ψ adapted over executions, local mechanism off;
-- ``both``: ψ adapted with the local mechanism on.
+- ``local``: the local mechanism only (R̃⁺ and the jerk margin), ψ = 1;
+- ``local+lookahead``: the local mechanism with the velocity look-ahead (16 points), ψ = 1;
+- ``psi+local+lookahead``: the same with ψ adapted;
+- ``local+lookahead, thesis thresholds``: the look-ahead with a jerk margin of 0.05 (the
+  thesis keeps Ũ/Ū = 20/500 = 4 % of the jerk free), κ = 0.02 and the look-ahead's full
+  braking capability (safety 1), ψ = 1.
 
 ``--paths panda-0 panda-1`` runs the same variants on random splines for the 7-DOF arm with
 all five of its limits (model-based torque rows; speed in path lengths per second).
@@ -53,12 +57,15 @@ def variants(path: js.Path, limits: js.JointLimits, robot=None) -> dict[str, tup
     base = js.Scaler(path, limits, dt=DT, robot=robot)
     off = dataclasses.replace(base, feasibility_margin=-1.0, jerk_margin=-1.0)
     ahead = dataclasses.replace(base, lookahead_points=16)
+    # the thesis' thresholds keep ~4 % of the jerk free (Ũ = 20 of Ū = 500): jerk margin 0.05,
+    # with the look-ahead's full braking capability and κ = 0.02
+    thesis = dataclasses.replace(ahead, jerk_margin=0.05, feasibility_margin=0.02, lookahead_safety=1.0)
     return {"none": (off, False), "psi": (off, True), "local": (base, False), "local+lookahead": (ahead, False),
-            "psi+local+lookahead": (ahead, True)}
+            "psi+local+lookahead": (ahead, True), "local+lookahead, thesis thresholds": (thesis, False)}
 
 
 def run(path_name: str, speed: float, cycles: int, n_steps: int, jerk_threshold: float = 0.0,
-        acc_threshold: float = 0.0, log=print) -> list[dict]:
+        acc_threshold: float = 0.0, log=print, only: list[str] | None = None) -> list[dict]:
     robot, limits = None, LIMITS
     if path_name.startswith("panda"):  # a random spline for the 7-DOF arm, all five limits
         robot, limits = js.load_robot("panda7"), js.panda_limits()
@@ -70,6 +77,8 @@ def run(path_name: str, speed: float, cycles: int, n_steps: int, jerk_threshold:
     law = js.constant_speed(speed)
     rows = []
     for name, (sc, adapt) in variants(path, limits, robot).items():
+        if only and name not in only:
+            continue
         psi, hist = 1.0, None
         if adapt:
             log(f"{path_name} {name}: adapting ψ")
@@ -100,8 +109,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=8000)
     ap.add_argument("--paths", nargs="*", default=["path2", "path3"],
                     help="path2, path3, or panda-SEED (a random spline for the 7-DOF arm, all five limits)")
+    ap.add_argument("--variants", nargs="*", help="run only these variants (names as in the table)")
     a = ap.parse_args()
-    rows = [r for p in a.paths for r in run(p, a.speed, a.cycles, a.steps)]
+    rows = [r for p in a.paths for r in run(p, a.speed, a.cycles, a.steps, only=a.variants)]
     print("| path | variant | ψ | executions | T [s] | empty samples | FD excess q̇ | q̈ | q⃛ | τ | τ̇ |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:

@@ -99,15 +99,17 @@ def run(name: str, tp: js.ToolPath, speed: float, lookahead: int, n_steps: int) 
     unscaled_qd = float(np.max(np.abs(f1 * V_TOOL) / np.asarray(lim.qd.hi)))
     scaler = js.Scaler(path, limits, dt=DT, tool_limits=TOOL_LIMITS, lookahead_points=lookahead)
     law = js.constant_speed(speed)
-    fn = jax.jit(js.scale, static_argnums=2)
     t0 = time.perf_counter()
-    tr = jax.block_until_ready(fn(scaler, law, n_steps))
-    wall = time.perf_counter() - t0
+    fn = jax.jit(js.scale, static_argnums=2).lower(scaler, law, n_steps).compile()
+    t1 = time.perf_counter()
+    tr = jax.block_until_ready(fn(scaler, law))
+    t2 = time.perf_counter()
     smp = jax.tree.map(np.asarray, tr.samples)
     n = int(np.argmax(smp.done)) if smp.done.any() else n_steps - 1
     out = {"path": name, "length_m": float(path.u_end), "traversal_time_s": float(tr.traversal_time),
            "length_over_v_tool_s": float(path.u_end) / V_TOOL, "empty_samples": int(np.sum(smp.empty[:n].any(-1))),
-           "any_bad": bool(tr.any_bad), "unscaled_peak_qd_over_limit": unscaled_qd, "wall_s": wall}
+           "any_bad": bool(tr.any_bad), "unscaled_peak_qd_over_limit": unscaled_qd,
+           "compile_s": t1 - t0, "run_s": t2 - t1, "us_per_step": (t2 - t1) / n_steps * 1e6}
     out.update(recheck(mj, tp, smp.q[: n + 1], smp.u[: n + 1], limits))
     kinds = smp.binding.kind[:n, 1]
     names = {int(k): k.name.lower() for k in js.Kind}
@@ -136,7 +138,7 @@ def main(argv=None) -> None:
         print("  worst excess (fraction of range): " + ", ".join(
             f"{k} {r[k]:.1e}" for k in ("tool_v", "tool_a", "tool_j", "qd", "qdd", "qddd")))
         print(f"  path error {r['path_error_m']:.1e} m, empty {r['empty_samples']}, R⁺ bound by {r['du_max_binding']}, "
-              f"wall {r['wall_s']:.1f} s")
+              f"compile {r['compile_s']:.1f} s, run {r['us_per_step']:.0f} µs per step")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"args": vars(args), "rows": rows}, fh, indent=1)

@@ -87,3 +87,26 @@ def test_is_clean_needs_authority_of_both_signs():
     assert not js.is_clean(ok._replace(excess=1e-3), 0.0, 0.0)
     assert not js.is_clean(ok._replace(finished=False), 0.0, 0.0)
     assert not js.is_clean(ok, 20.0, 0.0)  # the thesis' Ũ = 20
+
+
+# The thesis' thresholds: Ũ = 20 on jerk bounds of Ū = 500 keeps 4 % of the jerk free; with a
+# jerk margin of that order, the look-ahead's full braking capability and a small κ, the
+# look-ahead at ψ = 1 beats ψ-scaling alone on both thesis paths.
+THESIS_THRESHOLDS = {"jerk_margin": 0.05, "feasibility_margin": 0.02, "lookahead_safety": 1.0,
+                     "lookahead_points": 16}
+
+
+@pytest.mark.parametrize("name, psi", [("path2", 0.95 * 0.5625), ("path3", 0.95 * 0.266)])
+def test_lookahead_with_the_thesis_thresholds_is_never_slower_than_psi_alone(name, psi):
+    """ψ at the value adapt_psi converges to (0.95 × the measured edge; the example re-runs the
+    adaptation), re-checked clean here, against the look-ahead at ψ = 1."""
+    path = {"path2": js.thesis_path2(), "path3": js.thesis_path3()}[name]
+    base = js.Scaler(path, LIMITS, dt=DT)
+    off = dataclasses.replace(base, feasibility_margin=-1.0, jerk_margin=-1.0)
+    tr_psi = _scale(dataclasses.replace(off, psi=psi), LAW, N)
+    tr_ahead = _scale(dataclasses.replace(base, **THESIS_THRESHOLDS), LAW, N)
+    for tr in (tr_psi, tr_ahead):
+        excess, empty = fd_check(tr)
+        assert excess < 1e-6 and empty == 0
+    # measured: Path 2 1.583 s against 1.596 s; Path 3 2.142 s against 3.485 s
+    assert float(tr_ahead.traversal_time) < float(tr_psi.traversal_time)

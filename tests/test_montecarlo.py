@@ -73,12 +73,12 @@ SHARDED = textwrap.dedent("""
                      n_steps=300, chunk_size=4)
     draws, m = js.run_study(study, shard=True)
     np.save(sys.argv[1], np.stack([m.error_curve, m.viol_taud, m.traversal_time]))
-    # simulate_batch over the same samples, sharded over the 4 devices (6 -> padded to 8)
-    base, law, _ = js.paper_scenario("full")
-    loops = jax.vmap(lambda d: js.sample_closed_loop(base, d))(jax.tree.map(jax.numpy.asarray, draws))
-    mb = js.simulate_batch(loops, law, study.n_steps, draws.key)
-    for k in m._fields:
-        np.testing.assert_allclose(np.asarray(getattr(mb, k)), getattr(m, k), rtol=1e-8, atol=1e-12, err_msg=k)
+    if sys.argv[2] == "full":  # simulate_batch over the same samples, sharded (6 -> padded to 8)
+        base, law, _ = js.paper_scenario("full")
+        loops = jax.vmap(lambda d: js.sample_closed_loop(base, d))(jax.tree.map(jax.numpy.asarray, draws))
+        mb = js.simulate_batch(loops, law, study.n_steps, draws.key)
+        for k in m._fields:
+            np.testing.assert_allclose(np.asarray(getattr(mb, k)), getattr(m, k), rtol=1e-8, atol=1e-12, err_msg=k)
     # scale_batch: 3 kinematic spline paths on 4 devices and on one
     rng = np.random.default_rng(0)
     paths = js.stack_paths([js.spline_path(rng.uniform(-1, 1, (5, 2))) for _ in range(3)])
@@ -97,10 +97,23 @@ SHARDED = textwrap.dedent("""
 """)
 
 
-def test_sharded_over_four_host_devices_equals_unsharded(tmp_path, study_run):
+def _sharded(tmp_path, study_run, what):
     out = tmp_path / "sharded.npy"
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    subprocess.run([sys.executable, "-c", SHARDED, str(out)], check=True, env=env, timeout=1200)
+    subprocess.run([sys.executable, "-c", SHARDED, str(out), what], check=True, env=env, timeout=1200)
     sharded = np.load(out)
     _, m = study_run
     np.testing.assert_allclose(sharded, np.stack([m.error_curve, m.viol_taud, m.traversal_time]), rtol=1e-8, atol=1e-12)
+
+
+def test_sharded_over_four_host_devices_equals_unsharded(tmp_path, study_run):
+    """run_study and scale_batch on 4 host devices (a fresh process: the device count is set
+    before jax starts)."""
+    _sharded(tmp_path, study_run, "study")
+
+
+@pytest.mark.slow
+def test_simulate_batch_sharded_over_four_host_devices_equals_the_study(tmp_path, study_run):
+    """The same, plus simulate_batch over the study's closed loops (one more closed-loop
+    compilation: ~70 s on the CI machine)."""
+    _sharded(tmp_path, study_run, "full")

@@ -45,7 +45,7 @@ def test_float32_derivatives_close_to_float64():
         d64 = path64.derivatives(jnp.float64(u))
         d32 = path32.derivatives(jnp.float32(u))
         assert d32.f3.dtype == jnp.float32
-        for x32, x64 in zip(d32, d64):
+        for x32, x64 in zip(d32[:4], d64[:4], strict=True):  # f, f1, f2, f3 (no tool pose)
             np.testing.assert_allclose(np.asarray(x32, np.float64), np.asarray(x64), rtol=1e-4, atol=1e-4)
 
 
