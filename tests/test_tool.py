@@ -252,3 +252,17 @@ def test_panda_line_near_the_shoulder_singularity_and_circle():
         if name == "line":
             assert r["unscaled_peak_qd_over_limit"] > 1.5  # measured 1.92
             assert r["slowest_speed_mps"] < 0.15 and r["du_max_binding"].get("velocity", 0) > 100
+
+
+def test_ik_paths_stack_and_vmap(rp, rp_line):
+    """Two IK paths of the same kind batch like splines: vmapped derivatives equal single ones."""
+    robot, _ = rp
+    _, a = rp_line
+    b = js.ik_path(robot, js.tool_line([0.2, -0.5, 0.0], [0.3, 0.5, 0.0]), [-1.2, 0.55], components=("x", "y"))
+    batch = js.stack_paths([a, b])
+    s = jnp.asarray([0.3, 0.7])
+    d = jax.jit(jax.vmap(js.path_derivatives))(batch, s)
+    for i, p in enumerate((a, b)):
+        one = js.path_derivatives(p, s[i])
+        for x, y in zip((d.f, d.f1, d.f2, d.f3, d.tool.g3), (one.f, one.f1, one.f2, one.f3, one.tool.g3), strict=True):
+            np.testing.assert_allclose(x[i], y, rtol=1e-12, atol=1e-12)
