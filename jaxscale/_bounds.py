@@ -169,16 +169,19 @@ def kinematic_rows(f1, f2, f3, du, ddu, limits: JointLimits, path_limits: PathLi
     def path_row(lim):
         return Rows(Kind.PATH, one, zero, jnp.asarray(lim.lo)[..., None], jnp.asarray(lim.hi)[..., None])
 
-    vel, acc, jerk = [path_row(pl.du)], [path_row(pl.ddu)], [path_row(pl.dddu)]
+    vel, acc, jerk = _chain_rule_rows(f1, f2, f3, du, ddu, (limits.qd, limits.qdd, limits.qddd),
+                                      (Kind.VELOCITY, Kind.ACCELERATION, Kind.JERK))
+    return [path_row(pl.du)] + vel, [path_row(pl.ddu)] + acc, [path_row(pl.dddu)] + jerk
+
+
+def _chain_rule_rows(f1, f2, f3, du, ddu, lims, kinds):
+    """Rows of a quantity x(u) at the three levels: ẋ = f1·u̇, ẍ = f2·u̇² + f1·ü,
+    x⃛ = f3·u̇³ + 3f2·u̇ü + f1·u⃛ (FORMULATION §2 table), one (possibly None) limit and kind per
+    level; a None limit gives no row."""
     du_, ddu_ = du[..., None], ddu[..., None]
-    if limits.qd is not None:
-        vel.append(Rows(Kind.VELOCITY, f1, jnp.zeros_like(f1), limits.qd.lo, limits.qd.hi))
-    if limits.qdd is not None:
-        acc.append(Rows(Kind.ACCELERATION, f1, f2 * du_**2, limits.qdd.lo, limits.qdd.hi))
-    if limits.qddd is not None:
-        d = f3 * du_**3 + 3.0 * f2 * du_ * ddu_
-        jerk.append(Rows(Kind.JERK, f1, d, limits.qddd.lo, limits.qddd.hi))
-    return vel, acc, jerk
+    offsets = (jnp.zeros_like(f1), f2 * du_**2, f3 * du_**3 + 3.0 * f2 * du_ * ddu_)
+    return tuple([] if lim is None else [Rows(kind, f1, d, lim.lo, lim.hi)]
+                 for lim, d, kind in zip(lims, offsets, kinds, strict=True))
 
 
 class ToolLimits(NamedTuple):
@@ -197,19 +200,10 @@ def tool_rows(g1, g2, g3, du, ddu, limits: ToolLimits):
     """Tool rows of the three levels (thesis (3.9)–(3.11)), from the tool path's derivatives
     g1…g3 (:class:`~jaxscale.ToolDerivatives`): twist g1·u̇, acceleration g2·u̇² + g1·ü,
     jerk g3·u̇³ + 3g2·u̇ü + g1·u⃛ — the joint rows' form with f' → g1."""
-    du_, ddu_ = du[..., None], ddu[..., None]
-    vel, acc, jerk = [], [], []
-    if limits.v is not None:
-        vel.append(Rows(Kind.TOOL, g1, jnp.zeros_like(g1), limits.v.lo, limits.v.hi))
-    if limits.a is not None:
-        acc.append(Rows(Kind.TOOL, g1, g2 * du_**2, limits.a.lo, limits.a.hi))
-    if limits.j is not None:
-        jerk.append(Rows(Kind.TOOL, g1, g3 * du_**3 + 3.0 * g2 * du_ * ddu_, limits.j.lo, limits.j.hi))
-    return vel, acc, jerk
+    return _chain_rule_rows(g1, g2, g3, du, ddu, (limits.v, limits.a, limits.j), (Kind.TOOL,) * 3)
 
 
-def estimate(
-vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
+def estimate(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
     """Bounds (37)–(39) from the rows of each level, with binding rows and empty flags."""
     iv, ia, ij = intersect(vel), intersect(acc), intersect(jerk)
     bounds = Bounds(iv.lo, iv.hi, ia.lo, ia.hi, ij.lo, ij.hi)

@@ -166,6 +166,11 @@ def _residual(spec: _Spec, q, s, p):
     return err
 
 
+def _jacobian(spec: _Spec, q, s, p):
+    """G_q at (q, s), by forward mode (one jvp per joint)."""
+    return jax.jacfwd(lambda x: _residual(spec, x, s, p))(q)
+
+
 def _guess(s, p):
     """Linear interpolation of the continuation table (knots equally spaced in s)."""
     table = p["table"]
@@ -179,7 +184,7 @@ def _guess(s, p):
 def _newton(spec: _Spec, s, p, q, iterations: int):
     def body(_, q):
         g = _residual(spec, q, s, p)
-        jac = jax.jacfwd(lambda x: _residual(spec, x, s, p))(q)
+        jac = _jacobian(spec, q, s, p)
         return q - jnp.linalg.solve(jac, g)
 
     return jax.lax.fori_loop(0, iterations, body, q)
@@ -197,7 +202,7 @@ def _ik_jvp(spec: _Spec, primals, tangents):
     s, p = primals
     ds, dp = tangents
     q = _ik(spec, s, p)
-    jac = jax.jacfwd(lambda x: _residual(spec, x, s, p))(q)
+    jac = _jacobian(spec, q, s, p)
     _, dg = jax.jvp(lambda s_, p_: _residual(spec, q, s_, p_), (s, p), (ds, dp))
     return q, -jnp.linalg.solve(jac, dg)
 
@@ -217,7 +222,7 @@ def _ik_taylor(s, params):
     """
     spec, p = params["spec"].value, params["solve"]
     q0 = _ik(spec, s, p)
-    lu = jax.scipy.linalg.lu_factor(jax.jacfwd(lambda x: _residual(spec, x, s, p))(q0))
+    lu = jax.scipy.linalg.lu_factor(_jacobian(spec, q0, s, p))
     e0 = jnp.zeros_like(s)
 
     def along(*qs):
@@ -310,7 +315,7 @@ def ik_path(robot, tool_path: ToolPath, q_start, *, components: Sequence[str] | 
         k = bad[0]
         raise ValueError(f"tool_path: inverse kinematics does not converge at s = {s_knots[k]:.6g} "
                          f"(residual {resid[k]:.3g}): the pose is out of reach or q_start is too far")
-    sing = np.flatnonzero(~(sv[:, -1] > 1e-9 * np.maximum(sv[:, 0], 1.0)))
+    sing = _singular(sv)
     if sing.size:
         k = sing[0]
         raise ValueError(f"tool_path: the arm is singular at s = {s_knots[k]:.6g} (σ_min/σ_max = "
@@ -328,7 +333,7 @@ def ik_path(robot, tool_path: ToolPath, q_start, *, components: Sequence[str] | 
     # between the knots, away from singular points: checked at the midpoints.
     mid = jnp.asarray(0.5 * (s_knots[1:] + s_knots[:-1]))
     r_mid, sv_mid = (np.asarray(x) for x in _midpoint_checks(spec, mid, params))
-    sing = np.flatnonzero(~(sv_mid[:, -1] > 1e-9 * np.maximum(sv_mid[:, 0], 1.0)))
+    sing = _singular(sv_mid)
     if sing.size:
         k = sing[0]
         raise ValueError(f"tool_path: the arm is singular near s = {float(mid[k]):.6g} (between two knots): "
@@ -341,6 +346,11 @@ def ik_path(robot, tool_path: ToolPath, q_start, *, components: Sequence[str] | 
     return path
 
 
+def _singular(sv: np.ndarray) -> np.ndarray:
+    """Indices where G_q is singular: σ_min ≤ 1e-9·max(σ_max, 1) (or NaN)."""
+    return np.flatnonzero(~(sv[:, -1] > 1e-9 * np.maximum(sv[:, 0], 1.0)))
+
+
 @functools.partial(jax.jit, static_argnums=0)
 def _continuation(spec: _Spec, s_knots, q0, p):
     """Knot solutions by continuation (30 Newton steps from the previous knot's solution),
@@ -348,7 +358,7 @@ def _continuation(spec: _Spec, s_knots, q0, p):
     def step(q, s):
         q = _newton(spec, s, p, q, 30)
         r = jnp.max(jnp.abs(_residual(spec, q, s, p)))
-        sv = jnp.linalg.svd(jax.jacfwd(lambda x: _residual(spec, x, s, p))(q), compute_uv=False)
+        sv = jnp.linalg.svd(_jacobian(spec, q, s, p), compute_uv=False)
         return q, (q, r, sv)
 
     _, out = jax.lax.scan(step, q0, s_knots)
@@ -362,7 +372,7 @@ def _midpoint_checks(spec: _Spec, s, params):
 
     def one(s_):
         q = _ik_fn(s_, params)
-        sv = jnp.linalg.svd(jax.jacfwd(lambda x: _residual(spec, x, s_, p))(q), compute_uv=False)
+        sv = jnp.linalg.svd(_jacobian(spec, q, s_, p), compute_uv=False)
         return jnp.max(jnp.abs(_residual(spec, q, s_, p))), sv
 
     return jax.vmap(one)(s)

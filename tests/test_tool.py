@@ -92,12 +92,7 @@ def test_ik_path_derivatives_three_ways(rp, rp_line):
 def test_ik_path_gradient_in_the_tool_path(rp):
     robot, _ = rp
 
-    def f(y0):
-        tp = js.tool_line([0.1, -0.6, 0.0], [0.1, 0.6, 0.0])
-        tp = dataclasses.replace(tp, params={**tp.params, "start": tp.params["start"].at[0].set(y0)})
-        return tp
-
-    path = js.ik_path(robot, f(0.1), [-1.4, 0.6], components=("x", "y"))
+    path = js.ik_path(robot, js.tool_line([0.1, -0.6, 0.0], [0.1, 0.6, 0.0]), [-1.4, 0.6], components=("x", "y"))
 
     def g(x0):  # moving the line: the joint path at s = 0.4, through the implicit jvp
         p = path.params
