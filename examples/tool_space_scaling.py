@@ -5,8 +5,8 @@
 The Panda's tool (gripper pointing down) draws
 
 - ``line``: a straight line at 6 cm from the axis of joint 1, where the arm is near its
-  shoulder singularity (joint 1 turns by ~2.8 rad over 0.7 m; its speed per unit of tool
-  speed peaks at ~15 rad/m), and
+  shoulder singularity (joint 1 turns by ~2.8 rad over 0.7 m; at the tool speed limit the
+  joints would need up to 1.92 × their velocity limit, printed as ``unscaled``), and
 - ``circle``: a circle of radius 0.12 m, turning the gripper by 90° about its axis,
 
 each from rest to rest, the reference u_d = speed·t asking for more than the tool speed
