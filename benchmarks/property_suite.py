@@ -1,6 +1,10 @@
 """Randomised property suite: random splines, asymmetric limits, reference laws and start points.
 
-    python benchmarks/property_suite.py [--cases 100000] [--chunk 2048] [--seed 0] [--robots rp panda7]
+    python benchmarks/property_suite.py [--cases 100000] [--chunk 2048 [512]] [--seed 0] [--robots rp panda7]
+                                        [--json out.json] [--max-seconds S]
+
+The JSON keeps, per robot, the counts and the inputs of up to 200 failing cases;
+``replay(robot, record)`` re-runs one of them alone with its whole trajectory.
 
 Each case: a random 5-waypoint spline for the robot (RP or the Panda-like arm), random
 asymmetric limits (each side of each of the five limits × U(0.5, 1.5) of the nominal ones),
@@ -33,6 +37,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from jax import lax  # noqa: E402
 
 import jaxscale as js  # noqa: E402
 from jaxscale._path import _spline_fn  # noqa: E402
@@ -41,6 +46,7 @@ DT = 1e-3
 N_WP = 5
 HOME = {"panda7": np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785]), "rp": np.asarray(js.rp_ellipse()(0.0))}
 SPREAD = {"panda7": 0.5, "rp": 0.4}
+MAX_RECORDS = 200  # failing cases kept (inputs and excesses) per robot
 STEPS = {"panda7": 6000, "rp": 6000}  # 6 s: the median traversal takes 2–2.5 s
 
 
@@ -85,41 +91,63 @@ def make_case(robot: js.Robot, c: dict) -> tuple[js.Scaler, js.TimeLaw, jax.Arra
 
 
 def run_chunk(robot, c, n_steps):
+    """One case, its checks accumulated step by step (memory independent of the horizon).
+
+    A ``lax.while_loop`` that stops at the first sample at the path end (or after
+    ``n_steps``); under ``vmap`` a chunk runs until its last case is done.
+    """
     sc, law, u0 = make_case(robot, c)
-    tr = js.scale(sc, law, n_steps, u0)
-    s = tr.samples
-    n_done = jnp.argmax(s.done)  # first sample at the end (0 if never)
-    finished = jnp.any(s.done)
-    valid = jnp.arange(n_steps) <= jnp.where(finished, n_done, n_steps)
-    q = s.q
-
-    def excess(x, lim, mask):
-        span = lim.hi - lim.lo
-        e = jnp.maximum(jnp.maximum(x - lim.hi, lim.lo - x), 0.0) / span
-        return jnp.max(jnp.where(mask[:, None], e, 0.0))
-
-    v = (q[1:] - q[:-1]) / DT
-    a = (q[2:] - 2 * q[1:-1] + q[:-2]) / DT**2
-    j = (q[3:] - 3 * q[2:-1] + 3 * q[1:-2] - q[:-3]) / DT**3
     lim = sc.limits
-    out = {
-        "qd": excess(v, lim.qd, valid[1:]), "qdd": excess(a, lim.qdd, valid[2:]),
-        "qddd": excess(j, lim.qddd, valid[3:]),
-        "nan": ~jnp.all(jnp.isfinite(jnp.stack([jnp.sum(s.q), jnp.sum(s.dq), jnp.sum(s.u), jnp.sum(s.extra.tau)]))),
-        "unfinished": ~finished, "empty": jnp.any(s.empty & valid[:, None]),
-        "T": tr.traversal_time,
-    }
-    # samples for the C-API torque re-check: where jaxscale's own τ and τ̇ use the largest
-    # fraction of their (asymmetric) limits, x/hi for x ≥ 0 and x/lo for x < 0
-    def used(x, l):
-        return jnp.max(jnp.where(x >= 0, x / l.hi, x / l.lo), axis=1)
+    state = js.scaler_init(sc, u0)
+    u_end = sc.path.u_end
+    n = c["w"].shape[-1]
+    zero_q = jnp.zeros(n, u0.dtype)
+    neg = jnp.asarray(-1.0, u0.dtype)
 
-    rt, rd = used(s.extra.tau, lim.tau), used(s.extra.dtau, lim.taud)
-    kt = jnp.argmax(jnp.where(valid, rt, -1.0))
-    kd = jnp.clip(jnp.argmax(jnp.where(valid, rd, -1.0)), 1, n_steps - 2)
-    idx = jnp.stack([kt, kd - 1, kd, kd + 1])
-    out["probe"] = jnp.stack([s.q[idx], s.dq[idx], s.ddq[idx]])  # (3, 4, n)
-    return out
+    def excess(x, l):
+        return jnp.max(jnp.maximum(jnp.maximum(x - l.hi, l.lo - x), 0.0) / (l.hi - l.lo))
+
+    def used(x, l):  # fraction of the (asymmetric) limit: x/hi for x ≥ 0, x/lo below
+        return jnp.max(jnp.where(x >= 0, x / l.hi, x / l.lo))
+
+    def body(carry):
+        k, st, hist, acc, probe, done = carry
+        nxt, s = js.scaler_step(sc, st, js.reference_at(law, st.t, u_end))
+        q0, q1, q2 = hist  # q_{k−1}, q_{k−2}, q_{k−3}
+        q = s.q
+        e = jnp.stack([
+            jnp.where(k >= 1, excess((q - q0) / DT, lim.qd), 0.0),
+            jnp.where(k >= 2, excess((q - 2 * q0 + q1) / DT**2, lim.qdd), 0.0),
+            jnp.where(k >= 3, excess((q - 3 * q0 + 3 * q1 - q2) / DT**3, lim.qddd), 0.0),
+        ])
+        finite = jnp.all(jnp.isfinite(jnp.stack([jnp.sum(s.q), jnp.sum(s.dq), s.u, jnp.sum(s.extra.tau)])))
+        acc = {"fd": jnp.maximum(acc["fd"], e), "nan": acc["nan"] | ~finite,
+               "empty": acc["empty"] | jnp.any(s.empty)}
+        # the C-API probes: the sample where τ uses most of its limit, and the one where τ̇
+        # does with its two neighbours (the next one is filled in at the next step)
+        x = jnp.stack([s.q, s.dq, s.ddq])
+        rt, rd = used(s.extra.tau, lim.tau), used(s.extra.dtau, lim.taud)
+        bt, bd = rt > probe["rt"], (rd > probe["rd"]) & (k >= 1)
+        rate = probe["rate"]
+        rate = jnp.where(probe["pending"], rate.at[2].set(x), rate)
+        rate = jnp.where(bd, rate.at[0].set(probe["prev"]).at[1].set(x).at[2].set(x), rate)
+        probe = {"rt": jnp.where(bt, rt, probe["rt"]), "tau": jnp.where(bt, x, probe["tau"]),
+                 "rd": jnp.where(bd, rd, probe["rd"]), "rate": rate, "pending": bd, "prev": x}
+        return k + 1, nxt, (q, q0, q1), acc, probe, s.done
+
+    x0 = jnp.zeros((3, n), u0.dtype)
+    carry = (jnp.asarray(0), state, (zero_q, zero_q, zero_q),
+             {"fd": jnp.zeros(3, u0.dtype), "nan": jnp.asarray(False), "empty": jnp.asarray(False)},
+             {"rt": neg, "tau": x0, "rd": neg, "rate": jnp.zeros((3, 3, n), u0.dtype),
+              "pending": jnp.asarray(False), "prev": x0},
+             jnp.asarray(False))
+    k, st, _, acc, probe, done = lax.while_loop(lambda cr: (cr[0] < n_steps) & ~cr[5], body, carry)
+    # the τ̇ probe's last neighbour when its sample is the last one: repeat it (one-sided)
+    rate = jnp.where(probe["pending"], probe["rate"].at[2].set(probe["prev"]), probe["rate"])
+    return {"qd": acc["fd"][0], "qdd": acc["fd"][1], "qddd": acc["fd"][2], "nan": acc["nan"],
+            "unfinished": ~done, "empty": acc["empty"],
+            "T": jnp.where(done, st.t - sc.dt, jnp.inf),  # t of the first sample at the end
+            "probe": jnp.concatenate([probe["tau"][:, None], jnp.moveaxis(rate, 0, 1)], axis=1)}  # (3, 4, n)
 
 
 def c_torque(m, d, coulomb, eps, q, dq, ddq):
@@ -129,7 +157,8 @@ def c_torque(m, d, coulomb, eps, q, dq, ddq):
 
 
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
-        max_seconds: float = float("inf")) -> dict:
+        max_seconds: float = float("inf"), on_chunk=None) -> dict:
+    """Run ``n_cases`` cases in chunks; ``on_chunk(result so far)`` after each chunk."""
     robot = js.load_robot(name)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
@@ -140,6 +169,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     counts = {k: 0 for k in (*keys, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in keys}
     T = []
+    failures: list[dict] = []
     t0 = time.perf_counter()
     done = 0
     while done < n_cases and time.perf_counter() - t0 < max_seconds:
@@ -156,17 +186,39 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
             e_rate = np.max(np.maximum(np.maximum(rate - lim["taud"][1][i], lim["taud"][0][i] - rate), 0)
                             / (lim["taud"][1][i] - lim["taud"][0][i]))
             vals = {"qd": out["qd"][i], "qdd": out["qdd"][i], "qddd": out["qddd"][i], "tau": e_tau, "taud": e_rate}
+            flags = [k for k in keys if vals[k] > tol] + [k for k in ("nan", "unfinished", "empty") if out[k][i]]
             for k in keys:
                 worst[k] = max(worst[k], float(vals[k]))
                 counts[k] += int(vals[k] > tol)
             for k in ("nan", "unfinished", "empty"):
                 counts[k] += int(out[k][i])
+            if flags and len(failures) < MAX_RECORDS:  # the case itself, to re-run it alone
+                failures.append({"case": done + i, "flags": flags,
+                                 "excess": {k: float(vals[k]) for k in keys},
+                                 "input": {"w": c["w"][i].tolist(), "v": float(c["v"][i]), "u0": float(c["u0"][i]),
+                                           "lims": {k: [lo[i].tolist(), hi[i].tolist()]
+                                                    for k, (lo, hi) in c["lims"].items()}}})
         T.extend(out["T"][:b].tolist())
         done += b
         rate_ = done / (time.perf_counter() - t0)
         log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
-    return {"robot": name, "cases": done, "steps": STEPS[name], "seed": seed, "tol": tol, "counts": counts,
-            "worst": worst, "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0}
+        res = {"robot": name, "cases": done, "steps": STEPS[name], "seed": seed, "tol": tol, "counts": dict(counts),
+               "worst": dict(worst), "traversal_time_median": float(np.median(T)),
+               "seconds": time.perf_counter() - t0, "chunk": chunk, "failures": failures}
+        if on_chunk is not None:
+            on_chunk(res)
+    return res
+
+
+def replay(name: str, record: dict, n_steps: int | None = None):
+    """Re-run one recorded failing case alone (``failures`` entry of the JSON): its trajectory."""
+    inp = record["input"]
+    w = np.asarray(inp["w"])[None]
+    c = {"w": w[0], "m": spline_second(w)[0], "v": np.asarray(inp["v"]), "u0": np.asarray(inp["u0"]),
+         "lims": {k: (np.asarray(lo), np.asarray(hi)) for k, (lo, hi) in inp["lims"].items()}}
+    c = jax.tree.map(jnp.asarray, c)
+    sc, law, u0 = make_case(js.load_robot(name), c)
+    return sc, jax.jit(js.scale, static_argnums=2)(sc, law, n_steps or STEPS[name], u0)
 
 
 def row(r: dict) -> str:
@@ -180,7 +232,7 @@ def row(r: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=100000, help="total, split evenly over the robots")
-    ap.add_argument("--chunk", type=int, default=2048)
+    ap.add_argument("--chunk", type=int, nargs="*", default=[2048], help="one value, or one per robot")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
@@ -190,13 +242,20 @@ def main() -> None:
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
     header = ("| robot | cases | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval | worst (q̇ q̈ q⃛ τ τ̇) "
               "| median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    if len(a.chunk) not in (1, len(a.robots)):
+        raise SystemExit(f"--chunk: give one value or one per robot ({len(a.robots)}), got {len(a.chunk)}")
+    chunks = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk
     res = []
-    for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
-        res.append(run(r, a.cases // len(a.robots), a.chunk, a.seed + i, a.tol, max_seconds=a.max_seconds))
-        print(header, row(res[-1]), sep="\n", flush=True)
+
+    def dump(partial):  # the JSON is rewritten after every chunk: a run cut short keeps its figures
         if a.json:
             with open(a.json, "w") as fh:
-                json.dump(res, fh, indent=1)
+                json.dump(res + [partial], fh, indent=1)
+
+    for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
+        res.append(run(r, a.cases // len(a.robots), chunks[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
+                       on_chunk=dump))
+        print(header, row(res[-1]), sep="\n", flush=True)
     print(header, *map(row, res), sep="\n")
 
 

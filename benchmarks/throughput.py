@@ -24,6 +24,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
+from jaxscale._path import _spline_fn  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
@@ -34,7 +35,14 @@ def batch_scaler(name: str, batch: int, dtype) -> js.Scaler:
         paths = js.stack_paths([js.rp_ellipse(0.4 * a, 0.8 * b) for a, b in rng.uniform(0.95, 1.05, (batch, 2))])
         lim, robot = js.rp_limits(), js.load_robot("rp")
     else:
-        paths = js.stack_paths([js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7))) for _ in range(batch)])
+        # the batch's natural splines in one vectorised solve (js.spline_path one by one took
+        # minutes at batch 65 536); the same coefficients as js.spline_path's
+        w = HOME + rng.uniform(-0.5, 0.5, (batch, 5, 7))
+        a = 4.0 * np.eye(3) + np.eye(3, k=1) + np.eye(3, k=-1)
+        inner = np.linalg.solve(a, 6.0 * 16.0 * (w[:, 2:] - 2.0 * w[:, 1:-1] + w[:, :-2]))
+        z = np.zeros((batch, 1, 7))
+        second = np.concatenate([z, inner, z], 1)
+        paths = js.Path(_spline_fn, {"waypoints": jnp.asarray(w), "second": jnp.asarray(second)}, jnp.ones(batch))
         lim, robot = js.panda_limits(), js.load_robot("panda7")
     c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, t)  # noqa: E731,E501
     return js.Scaler(c(paths), c(lim), dt=jnp.asarray(1e-3, dtype), robot=c(robot), lookahead_points=16)

@@ -271,11 +271,16 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     # raised while ü < 0), never below 0 (above 0): no acceleration is forced.
     J = jnp.where(ddu > 0, -b.dddu_min, b.dddu_max)
     h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
-    v_h = jnp.maximum(du + 0.5 * ddu * h, 0.0)
+    # the ramp starts at the predicted state (speed u̇ + T·ü, where the rows of S± are taken)
+    v0 = du + scaler.dt * ddu if scaler.predictive else du
+    v_h = jnp.maximum(v0 + 0.5 * ddu * h, 0.0)
     ant = _acc_interval(scaler, d_p, v_h, st_p)
     feas = int(_bounds.Kind.FEASIBILITY)
-    use_hi = (ddu > 0) & (jnp.maximum(ant.hi, 0.0) < hi)
-    use_lo = (ddu < 0) & (jnp.minimum(ant.lo, 0.0) > lo)
+    # An empty interval there (the speed v_h is above the maximum-velocity curve) bounds
+    # nothing: the velocity bound must be met first (measured on a Panda spline with a soft
+    # jerk limit: S⁻ raised to 0 above R⁺ kept the filter from braking, q̈ 118 % over).
+    use_hi = (ddu > 0) & (jnp.maximum(ant.hi, 0.0) < hi) & ~ant.empty
+    use_lo = (ddu < 0) & (jnp.minimum(ant.lo, 0.0) > lo) & ~ant.empty
     hi = jnp.where(use_hi, jnp.maximum(ant.hi, 0.0), hi)
     lo = jnp.where(use_lo, jnp.minimum(ant.lo, 0.0), lo)
     k_hi, j_hi = jnp.where(use_hi, feas, jm), jnp.where(use_hi, ant.joint_hi, iv.joint_hi)
