@@ -264,7 +264,7 @@ def _iterations(dtype) -> int:
     return 40 if jnp.finfo(dtype).bits >= 64 else 24
 
 
-def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt) -> FilterState:
+def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du_max_rate=0.0) -> FilterState:
     """One step of the scaling filter (FILTER.md §5.4).
 
     Args:
@@ -273,6 +273,11 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt) ->
       bounds: R⁻, R⁺, S⁻, S⁺, U⁻, U⁺ for this step. Crossed pairs are resolved at their
         midpoint, jerk bounds keep a tiny authority of each sign; ±inf means unbounded.
       dt: the sampling time T > 0.
+      du_max_rate: Ṙ⁺ ≤ 0, the rate at which R⁺ is falling (0: constant, the paper's
+        guard). The upper velocity guard then works in error coordinates on the bound
+        extrapolated linearly, R⁺(t) = R⁺ + Ṙ⁺·(t − t_{k+1}): it rides a falling bound at
+        ü = Ṙ⁺ instead of lagging it (a constant-target guard settles only where the bound
+        stops moving). Positive values are treated as 0.
 
     Returns:
       The state after one step, with ``dddu`` the jerk applied during it.
@@ -286,8 +291,17 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt) ->
     eps = jnp.asarray(1e3 * jnp.finfo(dtype).tiny ** 0.5, dtype)
     v_lo, v_hi, a_lo, a_hi, j_lo, j_hi = _sanitize(Bounds(*(cast(x) for x in bounds)), eps)
 
+    # falling bound (FILTER.md §5.2 in error coordinates): e = u̇ − R⁺(t), ė = ü − Ṙ⁺, with
+    # R⁺(t_{k+1}) = R⁺ (the bound is for u̇_{k+1}), so the target now is R⁺ − Ṙ⁺·T
+    rate = jnp.clip(cast(du_max_rate), -_BIG, 0.0)
+    rate = jnp.where(v_hi >= _BIG, 0.0, rate)
     a_vmax = _velocity_guard(v, a, v_hi, j_lo, j_hi, T)
     a_vmin = _velocity_guard(v, a, v_lo, j_lo, j_hi, T)
+    a_fall = rate + _velocity_guard(v, a - rate, v_hi - rate * T, j_lo, j_hi, T)
+    # the extrapolated bound only tightens the guard, and never below the lower guard (unless
+    # the constant-bound guard is below it already): where R⁺ falls to R⁻ = 0 at the path end
+    # it had planned u̇ < 0 (measured −4.8e-7 on the RP ellipse)
+    a_vmax = jnp.minimum(a_vmax, jnp.maximum(a_fall, jnp.minimum(a_vmin, a_vmax)))
 
     # Position law in error coordinates (FILTER.md §1.1, §5.3).
     jp_e, jm_e = j_hi - rj, j_lo - rj

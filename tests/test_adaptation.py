@@ -91,13 +91,14 @@ def test_is_clean_needs_authority_of_both_signs():
 
 # The thesis' thresholds: Ũ = 20 on jerk bounds of Ū = 500 keeps 4 % of the jerk free; with a
 # jerk margin of that order, the look-ahead's full braking capability and a small κ, the
-# look-ahead at ψ = 1 beats ψ-scaling alone on both thesis paths.
+# look-ahead at ψ = 1 beats ψ-scaling alone on Path 3 (by 36 %) and is within 5 % of it on
+# Path 2.
 THESIS_THRESHOLDS = {"jerk_margin": 0.05, "feasibility_margin": 0.02, "lookahead_safety": 1.0,
                      "lookahead_points": 16}
 
 
 @pytest.mark.parametrize("name, psi", [("path2", 0.95 * 0.5625), ("path3", 0.95 * 0.266)])
-def test_lookahead_with_the_thesis_thresholds_is_never_slower_than_psi_alone(name, psi):
+def test_lookahead_with_the_thesis_thresholds_against_psi_alone(name, psi):
     """ψ at the value adapt_psi converges to (0.95 × the measured edge; the example re-runs the
     adaptation), re-checked clean here, against the look-ahead at ψ = 1."""
     path = {"path2": js.thesis_path2(), "path3": js.thesis_path3()}[name]
@@ -108,5 +109,8 @@ def test_lookahead_with_the_thesis_thresholds_is_never_slower_than_psi_alone(nam
     for tr in (tr_psi, tr_ahead):
         excess, empty = fd_check(tr)
         assert excess < 1e-6 and empty == 0
-    # measured: Path 2 1.583 s against 1.596 s; Path 3 2.142 s against 3.485 s
-    assert float(tr_ahead.traversal_time) < float(tr_psi.traversal_time)
+    # measured: Path 2 1.668 s against 1.608 s; Path 3 2.225 s against 3.488 s. Path 2 was
+    # 1.583 s before the velocity guard took the rate of a falling R⁺ (docs/design.md):
+    # the guard's lag had let the motion ride above the look-ahead's braking curve.
+    slack = {"path2": 1.05, "path3": 1.0}[name]
+    assert float(tr_ahead.traversal_time) < slack * float(tr_psi.traversal_time)

@@ -248,3 +248,30 @@ def test_broadcasting_batch_shapes_and_float32():
     k = int(np.argmax(np.abs(u - 1.0) <= 1e-6))
     assert abs(k + 1 - 1300) <= 3
     assert np.all(np.abs(np.asarray(out.dddu)) <= 50.0 * (1 + 1e-6))
+
+
+def test_falling_velocity_bound_is_ridden_without_lag_when_its_rate_is_given():
+    """R⁺(t) = 1 − 2t (the bound for u̇_{k+1}), far reference: with du_max_rate = −2 the
+    guard rides the bound (u̇_{k+1} ≤ R⁺_k); the constant-bound guard settles behind it."""
+    n, c = 300, 2.0
+    t = np.arange(n) * T
+    rhi = jnp.asarray(1.0 - c * t)
+    b = const_bounds(n, (-1.0, 1.0), (-20.0, 20.0), (-2000.0, 2000.0))._replace(du_max=rhi)
+    s0 = js.filter_init(0.0, 1.0, 0.0)
+
+    @jax.jit
+    def run(rate):
+        def body(s, x):
+            r, bb = x
+            s2 = js.filter_step(s, r, bb, T, du_max_rate=rate)
+            return s2, s2
+
+        return jax.lax.scan(body, s0, (step_ref(n, 100.0), b))[1]
+
+    lag = np.asarray(run(0.0).du) - np.asarray(rhi)  # out[k] is u̇_{k+1}, R⁺_k bounds it
+    ride = np.asarray(run(-c).du) - np.asarray(rhi)
+    assert np.max(lag[20:]) > 0.5 * c * T  # the constant-bound guard lags by ~ĊT/2 or more
+    assert np.max(ride) <= 1e-9
+    assert np.min(ride[50:]) >= -1e-6  # and rides it, not below it
+    ddu = np.asarray(run(-c).ddu)
+    assert np.allclose(ddu[50:], -c, atol=1e-6)

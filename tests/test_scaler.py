@@ -52,10 +52,14 @@ def test_rp_ellipse_kinematic_limits_met():
     assert float(s.u[-1]) == pytest.approx(2 * np.pi, abs=1e-9)
 
 
-def test_without_lookahead_the_velocity_limit_is_violated():
+def test_without_lookahead_the_motion_overshoots_the_path_end():
+    """Without the look-ahead nothing brakes for the path end in time: u runs past 2π. The
+    falling joint-velocity bound itself is now followed (the guard's bound rate; before it,
+    q̇₁ reached 2.60 for a limit of 2.5)."""
     sc = js.Scaler(js.rp_ellipse(), RP_LIMITS, dt=1e-3)
     tr = scale_jit(sc, js.paper_time_law(), 9000)
-    assert float(jnp.max(tr.samples.dq[:, 0])) > 2.55  # the bound drops faster than braking allows
+    assert float(tr.samples.u[-1]) > 2 * np.pi + 0.1
+    assert float(jnp.max(tr.samples.dq[:, 0])) <= 2.5 + 1e-5 * 3.3
 
 
 def _spline_batch(n_paths, seed=0):
