@@ -575,17 +575,18 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # Ṙ⁺ for the velocity guard: the fall of R⁺ over the last step, no faster than S⁻ allows
     # (the guard could not follow it anyway), and only where it also fell the step before
     # (the smaller of the two falls): a single-step drop or a bound that jitters is not
-    # extrapolated (measured: extrapolating every fall made random RP runs 5 % slower and
-    # one stalled 1.5e-7 short of the path end under an R⁺ alternating 0 / 4e-4).
+    # extrapolated (measured: extrapolating every fall stalled a random RP case 1.5e-7 short
+    # of the path end under an R⁺ alternating 0 / 4e-4).
     r_now, r_prev = bounds.du_max, jnp.asarray(state.du_max, fs.u.dtype)
     known = (r_prev < _bounds.BIG) & (r_now < _bounds.BIG)
     fall = jnp.where(known, (jnp.minimum(r_now, _bounds.BIG) - jnp.minimum(r_prev, _bounds.BIG)) / T, 0.0)
     fall = jnp.clip(fall, jnp.minimum(jnp.maximum(bounds.ddu_min, -_bounds.BIG), 0.0), 0.0)
     rate = jnp.maximum(fall, jnp.asarray(state.du_max_rate, fs.u.dtype))
-    # Whatever binds R⁺, the look-ahead's braking curve included (64 random RP cases: leaving
-    # it out, or using the rate only once u̇ is above R⁺, gave back a q̇ excess of 1.1e-3 of
-    # the range; the median traversal time is 4 % longer either way: the guard's lag had let
-    # the motion ride above R⁺).
+    # Whatever binds R⁺, the look-ahead's braking curve included (64 random RP cases, median
+    # traversal time 2.459 s against 2.357 s without the rate: the lag had let the motion
+    # ride above R⁺; leaving the look-ahead's R⁺ out gave back 2.357 s with a q̇ excess of
+    # 1.1e-3 and a q⃛ excess of 3.9e-3 of the range, using the rate only while u̇ is above R⁺
+    # gave the q̇ excess back at 2.458 s).
     nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate)
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
