@@ -1,13 +1,17 @@
 """Cost of one torque + torque-rate evaluation (ID and one jvp) per sample, CPU.
 
-    python benchmarks/dynamics.py [--batches 1 64 1024 8192] [--repeats 5]
+    python benchmarks/dynamics.py [--batches 1 64 1024 8192] [--repeats 5] [--robots rp panda7]
+                                  [--dynamics rnea mjx] [--no-eager]
 
 Jitted `vmap` over a batch of random states, and for comparison an unjitted `vmap` call
-(op-by-op dispatch). Median of `repeats` timed calls after a warm-up.
+(op-by-op dispatch). Median of `repeats` timed calls after a warm-up. Both inverse-dynamics
+paths (`load_robot(dynamics=...)`) side by side; the kernel count is that of the compiled
+unbatched torque + torque-rate function (XLA fusions and other thunks in its entry).
 """
 
 import argparse
 import os
+import re
 import statistics
 import time
 
@@ -33,25 +37,40 @@ def timed(fn, args, repeats):
     return statistics.median(ts)
 
 
+def count_kernels(hlo: str) -> int:
+    """Instructions of the compiled entry computation that run as thunks (not parameters,
+    constants, tuples or bitcasts); loops count once."""
+    entry = hlo[hlo.index("ENTRY"):]
+    entry = entry[:entry.index("\n}")]
+    ops = re.findall(r"= \S+ ([\w-]+)\(", entry)
+    return sum(op not in ("parameter", "constant", "tuple", "get-tuple-element", "bitcast") for op in ops)
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 8192])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--robots", nargs="+", default=["rp"])
+    p.add_argument("--dynamics", nargs="+", default=["rnea", "mjx"])
+    p.add_argument("--no-eager", action="store_true", help="skip the unjitted vmap column")
     a = p.parse_args()
     print(f"jax {jax.__version__}, {jax.devices()[0].device_kind}, XLA_FLAGS={os.environ['XLA_FLAGS']}")
-    print("| robot | batch | jit+vmap µs/sample | vmap (no jit) µs/sample |")
-    print("|---|---|---|---|")
+    print("| robot | dynamics | kernels | batch | jit+vmap µs/sample | vmap (no jit) µs/sample |")
+    print("|---|---|---|---|---|---|")
     for name in a.robots:
-        robot = js.load_robot(name)
-        f = jax.vmap(robot.torque_rate)
-        fj = jax.jit(f)
-        for b in a.batches:
-            rng = np.random.default_rng(0)
-            x = [jnp.asarray(rng.normal(size=(b, robot.n_dof))) for _ in range(4)]
-            tj = timed(fj, x, a.repeats) / b
-            tn = timed(f, x, 1) / b if b <= 64 else float("nan")  # op-by-op dispatch: seconds per call
-            print(f"| {name} | {b} | {tj * 1e6:.2f} | {tn * 1e6:.1f} |")
+        for dyn in a.dynamics:
+            robot = js.load_robot(name, dynamics=dyn)
+            f = jax.vmap(robot.torque_rate)
+            fj = jax.jit(f)
+            z = jnp.zeros(robot.n_dof)
+            kernels = count_kernels(jax.jit(robot.torque_rate).lower(z, z, z, z).compile().as_text())
+            for b in a.batches:
+                rng = np.random.default_rng(0)
+                x = [jnp.asarray(rng.normal(size=(b, robot.n_dof))) for _ in range(4)]
+                tj = timed(fj, x, a.repeats) / b
+                eager = b <= 64 and not a.no_eager
+                tn = timed(f, x, 1) / b if eager else float("nan")  # op-by-op dispatch: seconds per call
+                print(f"| {name} | {dyn} | {kernels} | {b} | {tj * 1e6:.2f} | {tn * 1e6:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

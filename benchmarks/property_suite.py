@@ -55,15 +55,9 @@ def nominal(name: str) -> js.JointLimits:
 
 
 def spline_second(w: np.ndarray) -> np.ndarray:
-    """Natural-spline second derivatives of a batch of waypoint arrays (B, N+1, n)."""
-    n_seg = w.shape[1] - 1
-    h = 1.0 / n_seg
-    k = n_seg - 1
-    a = 4.0 * np.eye(k) + np.eye(k, k=1) + np.eye(k, k=-1)
-    rhs = 6.0 / h**2 * (w[:, 2:] - 2.0 * w[:, 1:-1] + w[:, :-2])
-    inner = np.linalg.solve(a, rhs)
-    z = np.zeros((w.shape[0], 1, w.shape[2]))
-    return np.concatenate([z, inner, z], axis=1)
+    """Natural-spline second derivatives of a batch of waypoint arrays (B, N+1, n), host side
+    (``js.spline_path`` of the batch; the cases then build their paths from them under vmap)."""
+    return np.asarray(js.spline_path(w).params["second"])
 
 
 def draw(name: str, n: int, rng: np.random.Generator):

@@ -1,6 +1,6 @@
 """Online step latency: one scaler step called from Python the way a 1 kHz loop calls it.
 
-    python benchmarks/step_latency.py [--steps 10000] [--robots rp panda7]
+    python benchmarks/step_latency.py [--steps 10000] [--robots rp panda7] [--dynamics rnea mjx]
 
 One step = bounds (kinematic rows, torque and torque-rate rows of the MJX model, the
 feasibility bound, optionally the look-ahead) + filter + path generator, compiled once;
@@ -37,13 +37,13 @@ import jaxscale as js  # noqa: E402
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
 
-def problem(name: str, lookahead: int) -> js.Scaler:
+def problem(name: str, lookahead: int, dynamics: str = "rnea") -> js.Scaler:
+    robot = js.load_robot(name, dynamics=dynamics)
     if name == "rp":
-        return js.Scaler(js.rp_ellipse(), js.rp_limits(), dt=1e-3, robot=js.load_robot("rp"),
-                         lookahead_points=lookahead)
+        return js.Scaler(js.rp_ellipse(), js.rp_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
     rng = np.random.default_rng(0)
     path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
-    return js.Scaler(path, js.panda_limits(), dt=1e-3, robot=js.load_robot("panda7"), lookahead_points=lookahead)
+    return js.Scaler(path, js.panda_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
 
 
 def stats(ns: list[int]) -> tuple[float, float]:
@@ -158,23 +158,27 @@ def main() -> None:
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--k", type=int, default=10)
     ap.add_argument("--lookaheads", type=int, nargs="*", default=[0, 16])
+    ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
     a = ap.parse_args()
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}, "
           f"{a.steps} steps")
     med, p99 = time_noop(a.steps)
     print(f"noop jitted call: median {med:.1f} µs, p99 {p99:.1f} µs")
-    print("| robot | look-ahead | variant | median µs | p99 µs |")
-    print("|---|---|---|---|---|")
+    print("| robot | dynamics | look-ahead | variant | median µs | p99 µs |")
+    print("|---|---|---|---|---|---|")
     for name in a.robots:
-        for la in a.lookaheads:
-            sc = problem(name, la)
-            for variant, fn in (("jit", time_jit), ("aot", time_aot)):
-                med, p99 = fn(sc, a.steps)
-                print(f"| {name} | {la} | {variant} | {med:.1f} | {p99:.1f} |", flush=True)
-            print(f"| {name} | {la} | {a.k} per call (per step) | {time_k(sc, a.steps, a.k):.1f} | — |", flush=True)
+        for dyn in a.dynamics:
+            for la in a.lookaheads:
+                sc = problem(name, la, dyn)
+                for variant, fn in (("jit", time_jit), ("aot", time_aot)):
+                    med, p99 = fn(sc, a.steps)
+                    print(f"| {name} | {dyn} | {la} | {variant} | {med:.1f} | {p99:.1f} |", flush=True)
+                print(f"| {name} | {dyn} | {la} | {a.k} per call (per step) | {time_k(sc, a.steps, a.k):.1f} | — |",
+                      flush=True)
         r = time_ruckig(sc.path(0.0).shape[0], a.steps, sc.limits)
         if r is not None:
-            print(f"| {name} | — | Ruckig {sc.path(0.0).shape[0]} DOF update | {r[0]:.1f} | {r[1]:.1f} |", flush=True)
+            n = sc.path(0.0).shape[0]
+            print(f"| {name} | — | — | Ruckig {n} DOF update | {r[0]:.1f} | {r[1]:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Scaler throughput: path-steps/s against batch size, float32 and float64, RP and Panda-like arm.
 
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
+                                    [--dynamics rnea mjx]
 
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16, a batch of
 different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
@@ -24,32 +25,26 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
-from jaxscale._path import _spline_fn  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
 
-def batch_scaler(name: str, batch: int, dtype) -> js.Scaler:
+def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Scaler:
     rng = np.random.default_rng(0)
     if name == "rp":
         paths = js.stack_paths([js.rp_ellipse(0.4 * a, 0.8 * b) for a, b in rng.uniform(0.95, 1.05, (batch, 2))])
-        lim, robot = js.rp_limits(), js.load_robot("rp")
+        lim, robot = js.rp_limits(), js.load_robot("rp", dynamics=dynamics)
     else:
-        # the batch's natural splines in one vectorised solve (js.spline_path one by one took
-        # minutes at batch 65 536); the same coefficients as js.spline_path's
-        w = HOME + rng.uniform(-0.5, 0.5, (batch, 5, 7))
-        a = 4.0 * np.eye(3) + np.eye(3, k=1) + np.eye(3, k=-1)
-        inner = np.linalg.solve(a, 6.0 * 16.0 * (w[:, 2:] - 2.0 * w[:, 1:-1] + w[:, :-2]))
-        z = np.zeros((batch, 1, 7))
-        second = np.concatenate([z, inner, z], 1)
-        paths = js.Path(_spline_fn, {"waypoints": jnp.asarray(w), "second": jnp.asarray(second)}, jnp.ones(batch))
-        lim, robot = js.panda_limits(), js.load_robot("panda7")
+        # the batch's natural splines in one solve (building them one by one took minutes at
+        # batch 65 536)
+        paths = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (batch, 5, 7)))
+        lim, robot = js.panda_limits(), js.load_robot("panda7", dynamics=dynamics)
     c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, t)  # noqa: E731,E501
     return js.Scaler(c(paths), c(lim), dt=jnp.asarray(1e-3, dtype), robot=c(robot), lookahead_points=16)
 
 
-def measure(name: str, batch: int, steps: int, repeats: int, dtype) -> tuple[float, float]:
-    sc = batch_scaler(name, batch, dtype)
+def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea") -> tuple[float, float]:
+    sc = batch_scaler(name, batch, dtype, dynamics)
     law = js.constant_speed(2.0)
     law = jax.tree.map(lambda x: jnp.asarray(x, dtype), law)
     axes = (js.batch_axes(sc, "path"), None)
@@ -78,15 +73,17 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--dtypes", nargs="*", default=["float32", "float64"])
+    ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
     a = ap.parse_args()
     print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
-    print("| robot | dtype | batch | path-steps/s | compile [s] |")
-    print("|---|---|---|---|---|")
+    print("| robot | dynamics | dtype | batch | path-steps/s | compile [s] |")
+    print("|---|---|---|---|---|---|")
     for name in a.robots:
-        for dt in a.dtypes:
-            for b in a.batches:
-                rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt))
-                print(f"| {name} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
+        for dyn in a.dynamics:
+            for dt in a.dtypes:
+                for b in a.batches:
+                    rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn)
+                    print(f"| {name} | {dyn} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
 
 
 if __name__ == "__main__":

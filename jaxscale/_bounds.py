@@ -131,30 +131,37 @@ def row_interval(c, d, lo, hi):
 
 
 def intersect(groups: Sequence[Rows]) -> Interval:
-    """Intersection of the intervals of all rows of one level, with the binding rows."""
+    """Intersection of the intervals of all rows of one level, with the binding rows.
+
+    The rows' joint axes are short (one entry per joint), so the max/min over them and the
+    binding row are taken column by column as element-wise selects, which XLA fuses with
+    the rows themselves (an array reduction, an arg-max and a gather each end a fusion: on
+    the CPU an unbatched step paid a kernel for each). The result is that of max/argmax over
+    the concatenated rows: the first binding row wins a tie, and a NaN in any row propagates
+    to the bound (and is its binding row).
+    """
     dtype = jnp.result_type(*[g.c for g in groups])
-    cols_lo, cols_hi, cols_empty, kinds, joints = [], [], [], [], []
+    cols = []
     for g in groups:
         c = jnp.asarray(g.c, dtype)
         d, lo, hi = (jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi))
         x_lo, x_hi, empty = row_interval(c, d, lo, hi)
-        cols_lo.append(x_lo)
-        cols_hi.append(x_hi)
-        cols_empty.append(empty)
-        m = c.shape[-1]
-        kinds.append(np.full(m, int(g.kind)))
-        joints.append(np.arange(m) if g.kind != Kind.PATH else np.full(m, -1))
-    shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in cols_lo])
-    cat = lambda xs: jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in xs], -1)  # noqa: E731
-    x_lo, x_hi, empty = cat(cols_lo), cat(cols_hi), cat(cols_empty)
-    kinds, joints = np.concatenate(kinds), np.concatenate(joints)
-    i_lo, i_hi = jnp.argmax(x_lo, -1), jnp.argmin(x_hi, -1)
-    lo, hi = jnp.max(x_lo, -1), jnp.min(x_hi, -1)
-    return Interval(
-        lo, hi, (lo > hi) | jnp.any(empty, -1),
-        jnp.asarray(kinds)[i_lo], jnp.asarray(joints)[i_lo],
-        jnp.asarray(kinds)[i_hi], jnp.asarray(joints)[i_hi],
-    )
+        for j in range(c.shape[-1]):
+            joint = -1 if g.kind == Kind.PATH else j
+            cols.append((x_lo[..., j], x_hi[..., j], empty[..., j], int(g.kind), joint))
+    shape = jnp.broadcast_shapes(*[col[0].shape for col in cols])
+    b = lambda x: jnp.broadcast_to(x, shape)  # noqa: E731
+    lo, hi, empty = b(cols[0][0]), b(cols[0][1]), b(cols[0][2])
+    k_lo = k_hi = jnp.full(shape, cols[0][3])
+    j_lo = j_hi = jnp.full(shape, cols[0][4])
+    for x_lo, x_hi, e, kind, joint in cols[1:]:
+        up = jnp.isnan(x_lo) | (x_lo > lo)  # strict: the first of equal rows stays binding
+        down = jnp.isnan(x_hi) | (x_hi < hi)
+        up, down = up & ~jnp.isnan(lo), down & ~jnp.isnan(hi)  # a NaN bound stays NaN
+        lo, k_lo, j_lo = jnp.where(up, x_lo, lo), jnp.where(up, kind, k_lo), jnp.where(up, joint, j_lo)
+        hi, k_hi, j_hi = jnp.where(down, x_hi, hi), jnp.where(down, kind, k_hi), jnp.where(down, joint, j_hi)
+        empty = empty | e
+    return Interval(lo, hi, (lo > hi) | empty, k_lo, j_lo, k_hi, j_hi)
 
 
 def kinematic_rows(f1, f2, f3, du, ddu, limits: JointLimits, path_limits: PathLimits):

@@ -97,38 +97,97 @@ def kinematic_chain(robot) -> Chain:
     )
 
 
+# Small-vector algebra on tuples: 3-vectors are tuples of scalars (or of arrays with the same
+# leading axes), 3×3 matrices tuples of rows. A recursion written with them is element-wise
+# arithmetic, which XLA fuses into a few kernels; array stacks and small reductions each end
+# a fusion (the first RNEA written with (3,) arrays ran as 36 kernels for the RP arm, slower
+# than ``mjx.inverse``; with tuples, one).
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _add(a, b):
+    return tuple(x + y for x, y in zip(a, b, strict=True))
+
+
+def _scale(a, s):
+    return tuple(x * s for x in a)
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _mv(R, v):
+    return tuple(_dot(r, v) for r in R)
+
+
+def _mm(A, B):
+    cols = tuple(zip(*B, strict=True))
+    return tuple(tuple(_dot(r, c) for c in cols) for r in A)
+
+
+def _vec(x):
+    return (x[0], x[1], x[2])
+
+
+def _quat_mat(q):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
+def _axis_angle(a, th):
+    """Rodrigues: rotation by th about the unit axis a, R = cI + s[a]× + (1 − c)aaᵀ."""
+    c, s = jnp.cos(th), jnp.sin(th)
+    k = 1.0 - c
+    x, y, z = a
+    return ((c + k * x * x, k * x * y - s * z, k * x * z + s * y),
+            (k * x * y + s * z, c + k * y * y, k * y * z - s * x),
+            (k * x * z - s * y, k * y * z + s * x, c + k * z * z))
+
+
+
 def forward_kinematics(chain: Chain, q) -> tuple[Array, Array]:
     """World position (3,) and orientation (3, 3) of the tool site at joint position q.
 
     The same recursion as MuJoCo's ``mj_kinematics``: each body is placed by its offset in
     the parent frame, then each of its joints rotates it about the joint's anchor (hinge)
-    or translates it along the axis (slide), by q − qpos0.
+    or translates it along the axis (slide), by q − qpos0. Written in the tuple algebra
+    above (one fused kernel, and so are its nested jvps).
     """
     dtype = jnp.result_type(q, float)
-    pos = [jnp.zeros(3, dtype)]
-    rot = [jnp.eye(3, dtype=dtype)]
-    needed = set()
+    q = jnp.asarray(q, dtype)
+    f = lambda x: jnp.asarray(x, dtype)  # noqa: E731
+    zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
+    frames = {0: (((one, zero, zero), (zero, one, zero), (zero, zero, one)), (zero, zero, zero))}
+    chain_bodies = []
     b = chain.site_body
     while b > 0:
-        needed.add(b)
+        chain_bodies.append(b)
         b = chain.parent[b]
-    for b in range(1, len(chain.parent)):
-        if b not in needed:
-            pos.append(pos[0])
-            rot.append(rot[0])
-            continue
-        p_par, r_par = pos[chain.parent[b]], rot[chain.parent[b]]
-        x = p_par + r_par @ chain.body_pos[b]
-        r = r_par @ chain.body_rot[b]
+    for b in reversed(chain_bodies):  # parents first
+        r_par, p_par = frames[chain.parent[b]]
+        x = _add(p_par, _mv(r_par, _vec(f(chain.body_pos[b]))))
+        r = _mm(r_par, _rows(f(chain.body_rot[b])))
         for j in chain.body_joints[b]:
-            angle = q[j] - chain.qpos0[j]
+            angle = q[..., j] - f(chain.qpos0[j])
+            ax = _vec(f(chain.jnt_axis[j]))
             if chain.slide[j]:
-                x = x + (r @ chain.jnt_axis[j]) * angle
+                x = _add(x, _scale(_mv(r, ax), angle))
             else:
-                anchor = x + r @ chain.jnt_pos[j]
-                r = r @ axis_angle(chain.jnt_axis[j], angle)
-                x = anchor - r @ chain.jnt_pos[j]
-        pos.append(x)
-        rot.append(r)
-    p_b, r_b = pos[chain.site_body], rot[chain.site_body]
-    return p_b + r_b @ chain.site_pos, r_b @ chain.site_rot
+                r_loc = _vec(f(chain.jnt_pos[j]))
+                anchor = _add(x, _mv(r, r_loc))
+                r = _mm(r, _axis_angle(ax, angle))
+                x = _add(anchor, _scale(_mv(r, r_loc), -1.0))
+        frames[b] = (r, x)
+    r_b, p_b = frames[chain.site_body]
+    pos = _add(p_b, _mv(r_b, _vec(f(chain.site_pos))))
+    rot = _mm(r_b, _rows(f(chain.site_rot)))
+    stack = lambda v: jnp.stack(jnp.broadcast_arrays(*v), axis=-1)  # noqa: E731
+    return stack(pos), jnp.stack([stack(row) for row in rot], axis=-2)
+
+
+def _rows(m):
+    return tuple(_vec(m[i]) for i in range(3))

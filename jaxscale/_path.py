@@ -147,28 +147,29 @@ def _spline_fn(u, params):
 def spline_path(waypoints) -> Path:
     """Natural cubic spline through waypoints equally spaced in u ∈ [0, 1].
 
-    ``waypoints`` has shape (N + 1, n_joints), N ≥ 1. The spline is C² with f'' = 0 at the
-    ends; f''' is piecewise constant (it jumps at the knots). The coefficients are computed
-    with ``jnp`` so that the spline is differentiable in its waypoints; splines with the
-    same number of waypoints stack into a batch.
+    ``waypoints`` has shape (N + 1, n_joints), N ≥ 1, or (B, N + 1, n_joints) for a batch of
+    B splines (one batched Path, as :func:`stack_paths` would give, in one solve). The
+    spline is C² with f'' = 0 at the ends; f''' is piecewise constant (it jumps at the
+    knots). The coefficients are computed with ``jnp`` so that the spline is differentiable
+    in its waypoints.
     """
     w = jnp.asarray(waypoints)
-    if w.ndim != 2 or w.shape[0] < 2:
-        raise ValueError(f"waypoints: expected shape (N+1 >= 2, n_joints), got {w.shape}")
+    if w.ndim not in (2, 3) or w.shape[-2] < 2:
+        raise ValueError(f"waypoints: expected shape ([B,] N+1 >= 2, n_joints), got {w.shape}")
     if not bool(jnp.all(jnp.isfinite(w))):
         raise ValueError("waypoints: contains NaN or inf")
-    n_seg = w.shape[0] - 1
+    n_seg = w.shape[-2] - 1
     h = 1.0 / n_seg
     if n_seg == 1:
         m = jnp.zeros_like(w)
     else:
         k = n_seg - 1
         a = 4.0 * np.eye(k) + np.eye(k, k=1) + np.eye(k, k=-1)
-        rhs = 6.0 / h**2 * (w[2:] - 2.0 * w[1:-1] + w[:-2])
-        inner = jnp.linalg.solve(jnp.asarray(a, w.dtype), rhs)
-        zero = jnp.zeros((1, w.shape[1]), w.dtype)
-        m = jnp.concatenate([zero, inner, zero])
-    return Path(_spline_fn, {"waypoints": w, "second": m}, jnp.asarray(1.0, w.dtype))
+        rhs = 6.0 / h**2 * (w[..., 2:, :] - 2.0 * w[..., 1:-1, :] + w[..., :-2, :])
+        inner = jnp.linalg.solve(jnp.asarray(a, w.dtype), rhs)  # broadcasts over the batch
+        zero = jnp.zeros((*w.shape[:-2], 1, w.shape[-1]), w.dtype)
+        m = jnp.concatenate([zero, inner, zero], axis=-2)
+    return Path(_spline_fn, {"waypoints": w, "second": m}, jnp.ones(w.shape[:-2], w.dtype))
 
 
 # --------------------------------------------------------------------------------------

@@ -1,11 +1,16 @@
-"""Robot models: MJCF → MuJoCo MJX inverse dynamics, torque and torque-rate rows (§3).
+"""Robot models: MJCF → inverse dynamics, torque and torque-rate rows (§3).
 
-Inverse dynamics ID(q, q̇, q̈) = Ĥ(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) + v̂(q̇) is ``mjx.inverse``
-(rigid body, gravity, joint damping = viscous friction V₁) plus an explicit smooth Coulomb
-term V₂·tanh(q̇/ε). MuJoCo's ``frictionloss`` (V₂ in the MJCF) is read and zeroed in the
-MJX model: through the constraint solver it would make τ jump by 2V₂ at every velocity
-reversal, so τ̇ would be unbounded there and gradients undefined. ε is stated per robot
-(default 0.05 rad/s or m/s).
+Inverse dynamics ID(q, q̇, q̈) = Ĥ(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) + v̂(q̇) is MuJoCo's
+``qfrc_inverse`` with contacts and constraints off (rigid body, gravity, armature, joint
+damping = viscous friction V₁, joint springs) plus an explicit smooth Coulomb term
+V₂·tanh(q̇/ε). Two implementations of the same function (``load_robot(dynamics=...)``):
+``"rnea"`` (default), a recursive Newton–Euler pass over the MJCF's tree written as fused
+element-wise arithmetic (:mod:`jaxscale._rnea`), and ``"mjx"``, ``mjx.inverse``. Both are
+checked against MuJoCo's C ``mj_inverse``; the first is several times faster (one fused
+kernel; docs/benchmarks.md). MuJoCo's ``frictionloss`` (V₂ in the MJCF) is read and zeroed:
+through the constraint solver it would make τ jump by 2V₂ at every velocity reversal, so τ̇
+would be unbounded there and gradients undefined. ε is stated per robot (default 0.05 rad/s
+or m/s).
 
 The torque rate τ̇ is one ``jax.jvp`` of ID along (q̇, q̈, q⃛) — no finite differences, no
 hand-written extended Newton–Euler. The robot is a pytree: its MJX model's arrays (masses,
@@ -25,7 +30,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from . import _bounds
+from . import _bounds, _rnea
 from ._bounds import Kind, Rows
 
 Array = jax.Array
@@ -111,13 +116,18 @@ class Robot:
     eps: Array  # smoothing velocity of the Coulomb term
     n_dof: int
     tool_site: int = -1  # id of the MJCF site named "tool" (−1: none)
+    dynamics: str = "mjx"  # "rnea" (with ``tree``) or "mjx"
+    tree: _rnea.Tree | None = None
 
     def inverse_dynamics(self, q, dq, ddq) -> Array:
         """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
-        d = mjx.make_data(self.model)
-        d = d.replace(qpos=q, qvel=dq, qacc=ddq)
-        d = mjx.inverse(self.model, d)
-        return d.qfrc_inverse + self.coulomb * jnp.tanh(dq / self.eps)
+        if self.dynamics == "rnea":
+            tau = _rnea.inverse(self.model, self.tree, q, dq, ddq)
+        else:
+            d = mjx.make_data(self.model)
+            d = d.replace(qpos=q, qvel=dq, qacc=ddq)
+            tau = mjx.inverse(self.model, d).qfrc_inverse
+        return tau + self.coulomb * jnp.tanh(dq / self.eps)
 
     def joint_range(self) -> tuple[Array, Array]:
         """(lo, hi) of each joint's position (±inf where the MJCF gives no range)."""
@@ -127,7 +137,14 @@ class Robot:
         return jnp.where(lim, rng[:, 0], -jnp.inf), jnp.where(lim, rng[:, 1], jnp.inf)
 
     def forward_dynamics(self, q, dq, tau) -> Array:
-        """q̈ = FD(q, q̇, τ) by ``mjx.forward`` (the inverse of :meth:`inverse_dynamics`)."""
+        """q̈ = FD(q, q̇, τ), the inverse of :meth:`inverse_dynamics`: ``"rnea"`` solves
+        M(q)q̈ = τ − ID(q, q̇, 0) with M = ∂ID/∂q̈ (forward-mode, Cholesky); ``"mjx"`` is
+        ``mjx.forward``. Unbatched (q of shape (nv,))."""
+        if self.dynamics == "rnea":
+            zero = jnp.zeros_like(dq)
+            bias = self.inverse_dynamics(q, dq, zero)
+            M = jax.jacfwd(lambda a: _rnea.inverse(self.model, self.tree, q, zero, a))(zero)
+            return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(M), tau - bias)
         d = mjx.make_data(self.model)
         d = d.replace(qpos=q, qvel=dq, qfrc_applied=tau - self.coulomb * jnp.tanh(dq / self.eps))
         return mjx.forward(self.model, d).qacc
@@ -220,7 +237,7 @@ class Robot:
 
 
 jax.tree_util.register_dataclass(
-    Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof", "tool_site"]
+    Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof", "tool_site", "dynamics", "tree"]
 )
 
 
@@ -264,12 +281,15 @@ def _prepare(m: mujoco.MjModel) -> mujoco.MjModel:
     return m
 
 
-def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05) -> Robot:
+def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "rnea") -> Robot:
     """Load a fixed-base robot from an MJCF file, a built-in name ("rp") or an XML string.
 
     Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
-    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε).
+    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε). ``dynamics``: ``"rnea"``
+    (:mod:`jaxscale._rnea`, the default) or ``"mjx"`` (``mjx.inverse``), the same function.
     """
+    if dynamics not in ("rnea", "mjx"):
+        raise ValueError(f"dynamics: must be 'rnea' or 'mjx', got {dynamics!r}")
     m = _parse(str(mjcf))
     ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     bad = [int(t) for t in m.jnt_type if int(t) not in ok_types]
@@ -279,8 +299,13 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05) -> Robot:
         raise ValueError(f"eps: must be > 0, got {eps}")
     coulomb = np.array(m.dof_frictionloss)
     tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
-    model = mjx.put_model(_prepare(m), impl="jax")
-    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool))
+    m = _prepare(m)
+    why = _rnea.unsupported(m)
+    if dynamics == "rnea" and why:
+        raise ValueError(f"robot: {why}, which dynamics='rnea' does not model; use dynamics='mjx'")
+    tree = _rnea.tree_of(m)
+    model = mjx.put_model(m, impl="jax")
+    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree)
 
 
 def mj_model(robot_src: str | pathlib.Path) -> mujoco.MjModel:

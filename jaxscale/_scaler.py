@@ -410,25 +410,40 @@ def _brake_distance(v, w, A, J):
     return 0.5 * (v + w) * t
 
 
-def _max_speed_to_brake(w, delta, A, J, iters: int = 30):
-    """Largest v with _brake_distance(v, w) ≤ delta (bisection; the distance is monotone in v).
+def _brake_speed(w, delta, A, J):
+    """The v ≥ w with _brake_distance(v, w; A, J) = delta ≥ 0, in closed form (x = v − w).
 
-    The bisection runs on stop-gradient values; the gradient is the implicit one of
+    Plateau (x ≥ A²/J, i.e. delta ≥ (2w + A²/J)·A/J): (2w + x)(x/A + A/J)/2 = delta, a
+    quadratic in x (its positive root, in the cancellation-free form). Ramp: with y = √x,
+    y³ + 2w·y − delta·√J = 0, a depressed cubic with one real root (Cardano, then two Newton
+    steps against the cancellation of its two terms when w ≫ delta).
+    """
+    d = jnp.maximum(delta, 0.0)
+    a2 = 0.5 / A
+    b = 0.5 * A / J + w / A
+    c = w * A / J - d
+    x_plateau = 2.0 * -c / (b + jnp.sqrt(jnp.maximum(b * b - 4.0 * a2 * c, 0.0)))
+    p, s = 2.0 * w, 0.5 * d * jnp.sqrt(J)
+    r = jnp.cbrt(s + jnp.sqrt(s * s + (p / 3.0) ** 3))
+    y = jnp.where(r > 0, r - p / (3.0 * jnp.where(r > 0, r, 1.0)), 0.0)
+    for _ in range(2):
+        den = 3.0 * y * y + p
+        y = jnp.where(den > 0, y - (y * y * y + p * y - 2.0 * s) / jnp.where(den > 0, den, 1.0), y)
+    plateau = d >= (2.0 * w + A * A / J) * A / J
+    return w + jnp.where(plateau, x_plateau, jnp.maximum(y, 0.0) ** 2)
+
+
+def _max_speed_to_brake(w, delta, A, J):
+    """Largest v with _brake_distance(v, w) ≤ delta (:func:`_brake_speed`; the distance is
+    monotone in v).
+
+    The value is computed on stop-gradient values; the gradient is the implicit one of
     D(v, w; A, J) = delta at the root (one Newton step that leaves the value unchanged), and
     dv = dw where the root is v = w (delta = 0, where D's derivative in v is infinite).
     """
     sg = lax.stop_gradient
     w0, d0, A0, J0 = sg(w), sg(delta), sg(A), sg(J)
-    d_pos = jnp.maximum(d0, 0.0)
-    hi = w0 + jnp.sqrt(2.0 * A0 * d_pos) + 2.0 * jnp.cbrt(J0 * d_pos * d_pos) + A0 * A0 / J0
-
-    def body(_, c):
-        l, h = c
-        m = 0.5 * (l + h)
-        ok = _brake_distance(m, w0, A0, J0) <= d0
-        return jnp.where(ok, m, l), jnp.where(ok, h, m)
-
-    v0, _ = lax.fori_loop(0, iters, body, (w0, hi))
+    v0 = _brake_speed(w0, d0, A0, J0)
     active = v0 - w0 > 1e-9 * jnp.maximum(1.0, w0)
     v_eval = jnp.where(active, v0, w0 + 1.0)  # keeps D's derivatives finite where unused
     g = _brake_distance(v_eval, w, A, J) - delta

@@ -91,3 +91,44 @@ def test_limit_validation_names_the_argument():
         js.limit([1.0], [0.0])
     with pytest.raises(ValueError, match="NaN"):
         js.limit([np.nan], [0.0])
+
+
+def _reference_intersection(groups):
+    """max/argmax over the concatenated rows in numpy (first row wins a tie, NaN wins)."""
+    lo_cols, hi_cols, kinds, joints = [], [], [], []
+    for g in groups:
+        c, d = np.asarray(g.c, float), np.asarray(g.d, float)
+        lo, hi = np.broadcast_to(g.lo, c.shape), np.broadcast_to(g.hi, c.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = (lo - d) / c, (hi - d) / c
+        lo_cols.append(np.where(c > 0, a, np.where(c < 0, b, -_bounds.BIG)))
+        hi_cols.append(np.where(c > 0, b, np.where(c < 0, a, _bounds.BIG)))
+        kinds += [int(g.kind)] * c.shape[-1]
+        joints += [-1] * c.shape[-1] if g.kind == _bounds.Kind.PATH else list(range(c.shape[-1]))
+    x_lo, x_hi = np.concatenate(lo_cols, -1), np.concatenate(hi_cols, -1)
+
+    def arg(x, pick):
+        nan = np.isnan(x)
+        return np.where(nan.any(-1), np.argmax(nan, -1), pick(np.where(nan, 0.0, x), -1))
+
+    i_lo, i_hi = arg(x_lo, np.argmax), arg(x_hi, np.argmin)
+    return np.max(x_lo, -1), np.min(x_hi, -1), np.asarray(kinds)[i_lo], np.asarray(joints)[i_lo], \
+        np.asarray(kinds)[i_hi], np.asarray(joints)[i_hi]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_intersection_and_binding_rows_match_max_argmax_with_ties_and_nan(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(40):
+        groups = []
+        for kind, m in ((_bounds.Kind.PATH, 1), (_bounds.Kind.VELOCITY, 3), (_bounds.Kind.TORQUE, 3)):
+            c = np.round(rng.normal(size=(5, m)) * (rng.uniform(size=(5, m)) > 0.2))  # zeros and ties
+            d = np.round(rng.normal(size=(5, m)), 1)
+            if trial % 4 == 0:
+                d[rng.uniform(size=d.shape) < 0.15] = np.nan
+            lo, hi = -np.round(rng.uniform(0.1, 2, m), 1), np.round(rng.uniform(0.1, 2, m), 1)
+            groups.append(_bounds.Rows(kind, jnp.asarray(c), jnp.asarray(d), jnp.asarray(lo), jnp.asarray(hi)))
+        got = _bounds.intersect(groups)
+        want = _reference_intersection(groups)
+        for x, y in zip((got.lo, got.hi, got.kind_lo, got.joint_lo, got.kind_hi, got.joint_hi), want, strict=True):
+            np.testing.assert_array_equal(np.asarray(x), y)

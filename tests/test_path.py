@@ -77,11 +77,18 @@ def test_spline_batch_vmaps():
     q = jax.vmap(lambda p: p(jnp.asarray(0.3)))(batch)
     for i, w in enumerate(ws):
         np.testing.assert_allclose(q[i], js.spline_path(w)(jnp.asarray(0.3)), atol=1e-12)
+    # a (B, N+1, n) array gives the same batch in one solve
+    direct = js.spline_path(ws)
+    assert direct.u_end.shape == (5,)
+    for a, b in zip(jax.tree.leaves(direct), jax.tree.leaves(batch), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-12)
 
 
 def test_spline_rejects_bad_waypoints():
     with pytest.raises(ValueError, match="waypoints"):
         js.spline_path(np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="waypoints"):
+        js.spline_path(np.zeros((2, 3, 4, 2)))
     with pytest.raises(ValueError, match="waypoints"):
         js.spline_path(np.array([[0.0, np.nan], [1.0, 1.0]]))
 

@@ -1,6 +1,8 @@
 """Dynamics: MJX inverse dynamics and torque rate against MuJoCo's C API and the closed form;
 the paper's full RP problem with all five limits."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -67,7 +69,7 @@ def test_model_parameters_batch_without_recompiling():
 
     def perturbed(k):
         model = ROBOT.model.replace(body_mass=ROBOT.model.body_mass * k)
-        return js.Robot(model, ROBOT.coulomb, ROBOT.eps, ROBOT.n_dof)
+        return dataclasses.replace(ROBOT, model=model)
 
     robots = jax.vmap(perturbed)(scales)
     q, dq, ddq = jnp.asarray([0.3, 0.6]), jnp.asarray([0.2, -0.1]), jnp.asarray([1.0, 2.0])

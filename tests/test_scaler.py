@@ -159,3 +159,36 @@ def test_float32_scale_runs_and_meets_limits():
         x = np.asarray(x[:n])
         assert np.max((x - np.asarray(lim_.hi)) / span) <= 1e-3
         assert np.max((np.asarray(lim_.lo) - x) / span) <= 1e-3
+
+
+def test_closed_form_braking_speed_solves_the_braking_distance():
+    """_brake_speed against a numpy bisection of the monotone braking distance, both cases
+    (acceleration plateau or not), w = 0 and δ = 0 included; float32 to its precision."""
+    from jaxscale._scaler import _brake_distance, _brake_speed
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    w = rng.uniform(0, 3, n) * (rng.uniform(size=n) > 0.2)
+    delta = 10 ** rng.uniform(-6, 1, n) * (rng.uniform(size=n) > 0.05)
+    A, J = 10 ** rng.uniform(-2, 2, n), 10 ** rng.uniform(-2, 4, n)
+
+    def dist(v):
+        x = np.maximum(v - w, 0.0)
+        t = np.where(x >= A * A / J, x / A + A / J, 2.0 * np.sqrt(x / J))
+        return 0.5 * (v + w) * t
+
+    lo, hi = w.copy(), w + np.sqrt(2 * A * delta) + 2 * np.cbrt(J * delta**2) + A * A / J
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        ok = dist(mid) <= delta
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    plateau = delta >= (2 * w + A * A / J) * A / J
+    assert 0.1 * n < plateau.sum() < 0.9 * n  # both branches exercised
+    v = np.asarray(_brake_speed(*(jnp.asarray(x) for x in (w, delta, A, J))))
+    np.testing.assert_allclose(v, lo, rtol=1e-13, atol=1e-13)
+    # where it plateaus the distance is well conditioned in v: it is met to rounding
+    d_got = np.asarray(_brake_distance(jnp.asarray(v), w, A, J))
+    np.testing.assert_allclose(d_got[plateau], delta[plateau], rtol=1e-9)
+    v32 = np.asarray(_brake_speed(*(jnp.asarray(x, jnp.float32) for x in (w, delta, A, J))))
+    assert v32.dtype == np.float32
+    np.testing.assert_allclose(v32, lo, rtol=2e-6, atol=1e-6)
