@@ -11,7 +11,6 @@ a loop counts once, whatever its trip count).
 from __future__ import annotations
 
 import argparse
-import re
 import time
 
 from jaxscale._env import set_default_xla_flags
@@ -22,18 +21,12 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
 from jaxscale import _filter, _scaler  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
-
-
-def kernels(hlo: str) -> int:
-    entry = hlo[hlo.index("ENTRY"):]
-    entry = entry[:entry.index("\n}")]
-    ops = re.findall(r"= \S+ ([\w-]+)\(", entry)
-    return sum(op not in ("parameter", "constant", "tuple", "get-tuple-element", "bitcast") for op in ops)
 
 
 def timed(fn, args, calls: int) -> tuple[float, int]:
@@ -45,7 +38,7 @@ def timed(fn, args, calls: int) -> tuple[float, int]:
         t0 = time.perf_counter_ns()
         jax.block_until_ready(comp(*args))
         ns.append(time.perf_counter_ns() - t0)
-    return float(np.median(ns)) / 1e3, kernels(comp.as_text())
+    return float(np.median(ns)) / 1e3, count_kernels(comp.as_text())
 
 
 def main() -> None:

@@ -148,7 +148,6 @@ def _axis_angle(a, th):
             (k * x * z - s * y, k * y * z + s * x, c + k * z * z))
 
 
-
 def forward_kinematics(chain: Chain, q) -> tuple[Array, Array]:
     """World position (3,) and orientation (3, 3) of the tool site at joint position q.
 

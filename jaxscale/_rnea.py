@@ -29,8 +29,7 @@ import numpy as np
 
 from ._kinematics import _add, _axis_angle, _cross, _dot, _mm, _mv, _quat_mat, _scale, _vec
 
-HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
-SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
+HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)  # the other joint type here is a slide
 
 
 class Tree(NamedTuple):
