@@ -150,6 +150,36 @@ def c_torque(m, d, coulomb, eps, q, dq, ddq):
     return d.qfrc_inverse + coulomb * np.tanh(dq / eps)
 
 
+KEYS = ("qd", "qdd", "qddd", "tau", "taud")
+
+
+def recheck(out: dict, c: dict, i: int, m, d, coulomb, eps, tol: float) -> tuple[dict, list[str]]:
+    """Case i of a chunk's output: the excess of each limit (fraction of its range; joint
+    rates from ``run_chunk``'s finite differences, τ and τ̇ from MuJoCo's C API at its
+    probes) and the names of those beyond ``tol``, plus NaN / unfinished / empty flags."""
+    lim = {k: c["lims"][k] for k in ("tau", "taud")}
+    qs, dqs, ddqs = out["probe"][i]
+    taus = np.stack([c_torque(m, d, coulomb, eps, qs[r], dqs[r], ddqs[r]) for r in range(4)])
+    lo, hi = lim["tau"][0][i], lim["tau"][1][i]
+    e_tau = np.max(np.maximum(np.maximum(taus[0] - hi, lo - taus[0]), 0) / (hi - lo))
+    rate = (taus[3] - taus[1]) / (2 * DT)
+    lo, hi = lim["taud"][0][i], lim["taud"][1][i]
+    e_rate = np.max(np.maximum(np.maximum(rate - hi, lo - rate), 0) / (hi - lo))
+    vals = {"qd": out["qd"][i], "qdd": out["qdd"][i], "qddd": out["qddd"][i], "tau": e_tau, "taud": e_rate}
+    flags = [k for k in KEYS if vals[k] > tol] + [k for k in ("nan", "unfinished", "empty") if out[k][i]]
+    return vals, flags
+
+
+def cases_of(records: list[dict]) -> dict:
+    """The batch of cases (``draw``'s layout) of recorded ``failures`` entries, to re-run them."""
+    inp = [r["input"] for r in records]
+    w = np.array([x["w"] for x in inp])
+    return {"w": w, "m": spline_second(w), "v": np.array([x["v"] for x in inp]),
+            "u0": np.array([x["u0"] for x in inp]),
+            "lims": {k: (np.array([x["lims"][k][0] for x in inp]), np.array([x["lims"][k][1] for x in inp]))
+                     for k in inp[0]["lims"]}}
+
+
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         max_seconds: float = float("inf"), on_chunk=None) -> dict:
     """Run ``n_cases`` cases in chunks; ``on_chunk(result so far)`` after each chunk."""
@@ -159,7 +189,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
     rng = np.random.default_rng(seed)
     fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name])))
-    keys = ("qd", "qdd", "qddd", "tau", "taud")
+    keys = KEYS
     counts = {k: 0 for k in (*keys, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in keys}
     T = []
@@ -171,16 +201,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         c = draw(name, chunk, rng)  # always a full chunk: one compiled shape
         out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
         for i in range(b):
-            lim = {k: c["lims"][k] for k in ("tau", "taud")}
-            qs, dqs, ddqs = out["probe"][i]
-            taus = np.stack([c_torque(m, d, coulomb, eps, qs[r], dqs[r], ddqs[r]) for r in range(4)])
-            e_tau = np.max(np.maximum(np.maximum(taus[0] - lim["tau"][1][i], lim["tau"][0][i] - taus[0]), 0)
-                           / (lim["tau"][1][i] - lim["tau"][0][i]))
-            rate = (taus[3] - taus[1]) / (2 * DT)
-            e_rate = np.max(np.maximum(np.maximum(rate - lim["taud"][1][i], lim["taud"][0][i] - rate), 0)
-                            / (lim["taud"][1][i] - lim["taud"][0][i]))
-            vals = {"qd": out["qd"][i], "qdd": out["qdd"][i], "qddd": out["qddd"][i], "tau": e_tau, "taud": e_rate}
-            flags = [k for k in keys if vals[k] > tol] + [k for k in ("nan", "unfinished", "empty") if out[k][i]]
+            vals, flags = recheck(out, c, i, m, d, coulomb, eps, tol)
             for k in keys:
                 worst[k] = max(worst[k], float(vals[k]))
                 counts[k] += int(vals[k] > tol)

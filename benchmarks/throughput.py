@@ -1,12 +1,14 @@
 """Scaler throughput: path-steps/s against batch size, float32 and float64, RP and Panda-like arm.
 
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
-                                    [--dynamics rnea mjx]
+                                    [--dynamics rnea mjx] [--loops auto rolled unrolled]
 
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16, a batch of
 different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
 ``--steps`` periods by ``scale_batch`` (vmap, batch axis sharded over the visible devices).
 Compile time is reported apart; the run time is the median of ``--repeats`` runs.
+``--loops`` traces the bisections rolled or unrolled (``auto``: by platform, the package's
+default; see jaxscale/_loops.py) to compare the two on one device.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
+from jaxscale import _loops  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
@@ -43,26 +46,29 @@ def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Sca
     return js.Scaler(c(paths), c(lim), dt=jnp.asarray(1e-3, dtype), robot=c(robot), lookahead_points=16)
 
 
-def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea") -> tuple[float, float]:
+def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea",
+            loops: str = "auto") -> tuple[float, float]:
     sc = batch_scaler(name, batch, dtype, dynamics)
     law = js.constant_speed(2.0)
     law = jax.tree.map(lambda x: jnp.asarray(x, dtype), law)
     axes = (js.batch_axes(sc, "path"), None)
     u0 = jnp.asarray(0.0, dtype)
+    scale = lambda *args: js.scale(*args)  # noqa: E731  (a function of its own: no trace shared across --loops)
 
     def go():
-        return jax.block_until_ready(js.sharded_vmap(js.scale, (*axes, None, None), static_argnums=(2,))(
+        return jax.block_until_ready(js.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))(
             sc, law, steps, u0).samples.u)
 
-    t0 = time.perf_counter()
-    u = go()
-    comp = time.perf_counter() - t0
-    assert u.dtype == dtype and bool(jnp.all(jnp.isfinite(u)))
-    times = []
-    for _ in range(repeats):
+    with _loops.style(None if loops == "auto" else loops):
         t0 = time.perf_counter()
-        go()
-        times.append(time.perf_counter() - t0)
+        u = go()
+        comp = time.perf_counter() - t0
+        assert u.dtype == dtype and bool(jnp.all(jnp.isfinite(u)))
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            go()
+            times.append(time.perf_counter() - t0)
     return batch * steps / statistics.median(times), comp
 
 
@@ -74,16 +80,18 @@ def main() -> None:
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--dtypes", nargs="*", default=["float32", "float64"])
     ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
+    ap.add_argument("--loops", nargs="*", default=["auto"], choices=["auto", "rolled", "unrolled"])
     a = ap.parse_args()
     print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
-    print("| robot | dynamics | dtype | batch | path-steps/s | compile [s] |")
-    print("|---|---|---|---|---|---|")
+    print("| robot | dynamics | loops | dtype | batch | path-steps/s | compile [s] |")
+    print("|---|---|---|---|---|---|---|")
     for name in a.robots:
         for dyn in a.dynamics:
             for dt in a.dtypes:
                 for b in a.batches:
-                    rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn)
-                    print(f"| {name} | {dyn} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
+                    for lp in a.loops:
+                        rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp)
+                        print(f"| {name} | {dyn} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -73,6 +73,10 @@ class BoundsReport(NamedTuple):
     bounds: Bounds
     binding: Binding
     empty: Array  # (..., 3): velocity, acceleration, jerk interval empty
+    # The jerk a ramp of ü to 0 can count on throughout (U⁻ while ü > 0, U⁺ while ü < 0):
+    # no larger in size than the jerk bound now, and than its value at the ramp's end.
+    # None: the jerk bounds themselves (see ``_scaler._jerk_authority``).
+    ramp_jerk: Limit | None = None
 
 
 class Limit(NamedTuple):

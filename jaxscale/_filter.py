@@ -28,6 +28,8 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from . import _loops
+
 Array = jax.Array
 
 # Acceleration bounds are capped at this many jerk steps (in the normalised z units of
@@ -35,6 +37,9 @@ Array = jax.Array
 # reach is indistinguishable from none. It also sizes the integer search below.
 _RAMP_BITS = 21
 _Z_ACC_CAP = float(2**20)
+# Bisection rounds per loop trip on accelerators (jaxscale/_loops.py); the ramp-length
+# search inside each is unrolled whole.
+_UNROLL = 4
 # Bounds are clipped to ±_BIG so that "no bound" (±inf) stays finite arithmetic.
 _BIG = 1e10
 
@@ -120,14 +125,16 @@ def _curve_sum(x: Array) -> Array:
 def _ramp_length(lands, k_max: Array) -> Array:
     """Smallest integer k in [0, k_max] with ``lands(k)`` (monotone; lands(k_max) holds).
 
-    Integer bisection in a ``while_loop`` that stops once every element has converged,
-    so it costs ⌈log2 max k_max⌉ rounds. k is a step count: it carries no gradient.
+    Integer bisection: _RAMP_BITS rounds (k_max ≤ 2**_RAMP_BITS), on the CPU in a
+    ``while_loop`` that stops once every element has converged, so it costs
+    ⌈log2 max k_max⌉ rounds (:func:`jaxscale._loops.rounds`). k is a step count: it
+    carries no gradient.
     """
     k_max = lax.stop_gradient(k_max)
 
-    def cond(c):
+    def converged(c):
         lo, hi = c
-        return jnp.any(hi - lo > 1.0)
+        return ~jnp.any(hi - lo > 1.0)
 
     def body(c):
         lo, hi = c
@@ -136,7 +143,7 @@ def _ramp_length(lands, k_max: Array) -> Array:
         active = hi - lo > 1.0
         return jnp.where(active & ~ok, mid, lo), jnp.where(active & ok, mid, hi)
 
-    _, hi = lax.while_loop(cond, body, (jnp.zeros_like(k_max), k_max))
+    _, hi = _loops.rounds(_RAMP_BITS, body, (jnp.zeros_like(k_max), k_max), until_converged=converged)
     return lax.stop_gradient(hi)
 
 
@@ -198,13 +205,13 @@ def _bracketed_root(fn, lo, hi, iters: int) -> Array:
     and leave a limit cycle at the target).
     """
 
-    def bisect(_, c):
+    def bisect(c):
         l, h = c
         mid = 0.5 * (l + h)
         below = fn(mid) <= 0
         return jnp.where(below, mid, l), jnp.where(below, h, mid)
 
-    l, _ = lax.fori_loop(0, iters, bisect, (lo, hi))
+    l, _ = _loops.rounds(iters, bisect, (lo, hi), unroll=_UNROLL)
     return l
 
 
@@ -264,7 +271,8 @@ def _iterations(dtype) -> int:
     return 40 if jnp.finfo(dtype).bits >= 64 else 24
 
 
-def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du_max_rate=0.0) -> FilterState:
+def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du_max_rate=0.0,
+                ramp_jerk=None) -> FilterState:
     """One step of the scaling filter (FILTER.md §5.4).
 
     Args:
@@ -278,6 +286,9 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du
         extrapolated linearly, R⁺(t) = R⁺ + Ṙ⁺·(t − t_{k+1}): it rides a falling bound at
         ü = Ṙ⁺ instead of lagging it (a constant-target guard settles only where the bound
         stops moving). Positive values are treated as 0.
+      ramp_jerk: optional (lo, hi) jerk the velocity guards plan their ramps with, in place
+        of (U⁻, U⁺) where it is smaller in size (a jerk bound that shrinks as ü goes to 0,
+        :func:`jaxscale._scaler._ramp_jerk`). The applied jerk is still clipped to [U⁻, U⁺].
 
     Returns:
       The state after one step, with ``dddu`` the jerk applied during it.
@@ -295,9 +306,13 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du
     # R⁺(t_{k+1}) = R⁺ (the bound is for u̇_{k+1}), so the target now is R⁺ − Ṙ⁺·T
     rate = jnp.clip(cast(du_max_rate), -_BIG, 0.0)
     rate = jnp.where(v_hi >= _BIG, 0.0, rate)
-    a_vmax = _velocity_guard(v, a, v_hi, j_lo, j_hi, T)
-    a_vmin = _velocity_guard(v, a, v_lo, j_lo, j_hi, T)
-    a_fall = rate + _velocity_guard(v, a - rate, v_hi - rate * T, j_lo, j_hi, T)
+    g_lo, g_hi = j_lo, j_hi
+    if ramp_jerk is not None:
+        g_lo = jnp.clip(cast(ramp_jerk[0]), j_lo, -eps)
+        g_hi = jnp.clip(cast(ramp_jerk[1]), eps, j_hi)
+    a_vmax = _velocity_guard(v, a, v_hi, g_lo, g_hi, T)
+    a_vmin = _velocity_guard(v, a, v_lo, g_lo, g_hi, T)
+    a_fall = rate + _velocity_guard(v, a - rate, v_hi - rate * T, g_lo, g_hi, T)
     # the extrapolated bound only tightens the guard, and never below the lower guard (unless
     # the constant-bound guard is below it already): where R⁺ falls to R⁻ = 0 at the path end
     # it had planned u̇ < 0 (measured −4.8e-7 on the RP ellipse)

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from . import _bounds
+from . import _bounds, _loops
 from ._bounds import BoundsReport, JointLimits, PathLimits, ToolLimits
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
 from ._path import Path, path_derivatives
@@ -208,6 +208,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
 
 
 _ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
+_RAMP_POINTS = 4  # the look-ahead's velocity bound is also read at 3 points inside the ramp ü → 0
 
 
 def _end_rows(scaler: Scaler, d, v, ddu, st, T):
@@ -266,6 +267,8 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     iv = _bounds.intersect(margin)  # margin always holds the path row
     lo, hi = iv.lo, iv.hi
     jm = int(_bounds.Kind.JERK_MARGIN)
+    report = _ramp_jerk(scaler, report, ddu, rows, gammas, d_p, du + scaler.dt * ddu, st_p)
+    b = report.bounds
     # The rows move with u̇: while ü is ramped to 0 with the jerk now available, h = |ü|/J,
     # the speed reaches u̇ + ü·h/2. The acceleration interval there (joint acceleration,
     # torque, path and jerk-margin rows, closed form at the predicted point d_p with its speed
@@ -274,7 +277,7 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     # could follow, until U⁻ > 0 (a runaway); and S⁺ of a torque row fell with u̇ faster than
     # the jerk-limited ü, τ 2.4 % over. Only towards ü = 0: S⁺ is lowered while ü > 0 (S⁻
     # raised while ü < 0), never below 0 (above 0): no acceleration is forced.
-    J = jnp.where(ddu > 0, -b.dddu_min, b.dddu_max)
+    J = jnp.where(ddu > 0, -report.ramp_jerk.lo, report.ramp_jerk.hi)
     h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
     # the ramp starts at the predicted state (speed u̇ + T·ü, where the rows of S± are taken)
     v0 = du + scaler.dt * ddu if scaler.predictive else du
@@ -302,6 +305,31 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
     return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new),
                            binding=_bounds.Binding(kind, joint), empty=empty)
+
+
+def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p, st_p) -> BoundsReport:
+    """The jerk a ramp of ü to 0 can count on: ``BoundsReport.ramp_jerk``.
+
+    The jerk-level rows are affine in ü, so the jerk interval is a concave function of ü
+    (a max of affine lower ends, a min of upper ones) and its smallest authority over the
+    ramp ü → 0 lies at one of its ends: now, or at ü = 0 — taken both at the current state
+    (offsets γ at ü = 0) and at the predicted one (speed v_p, closed form). Measured on
+    random RP splines: a joint-jerk row's U⁻ shrank from −26 to −18 while ü fell from 1.1 to
+    0.2; the velocity guard, planning with U⁻ now, ran q̇ 0.9 % over its limit. The ramp
+    jerk keeps at least a tenth of the jerk bound, so that a closing row slows the ramp
+    but does not stall it.
+    """
+    b = report.bounds
+    now = _bounds.intersect([r._replace(d=g) for r, g in zip(rows, gammas, strict=True)])
+    ahead, _ = _jerk_rows_at(scaler, d_p, jnp.maximum(v_p, 0.0), st_p)
+    pred = _bounds.intersect(ahead)
+    lo, hi = b.dddu_min, b.dddu_max
+    for iv in (now, pred):
+        lo = jnp.where(iv.empty, lo, jnp.maximum(lo, iv.lo))
+        hi = jnp.where(iv.empty, hi, jnp.minimum(hi, iv.hi))
+    lo = jnp.where(ddu > 0, jnp.minimum(lo, 0.1 * b.dddu_min), b.dddu_min)
+    hi = jnp.where(ddu < 0, jnp.maximum(hi, 0.1 * b.dddu_max), b.dddu_max)
+    return report._replace(ramp_jerk=_bounds.Limit(lo, hi))
 
 
 def resolve_crossed(bounds: Bounds) -> Bounds:
@@ -380,13 +408,13 @@ def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40, st=None):
         iv = _acc_interval(scaler, d, v, st)
         return (iv.lo <= -m) & (iv.hi >= m) & ~iv.empty
 
-    def body(_, c):
+    def body(c):
         lo, hi = c
         mid = 0.5 * (lo + hi)
         good = ok(mid)
         return jnp.where(good, mid, lo), jnp.where(good, hi, mid)
 
-    lo, _ = lax.fori_loop(0, iters, body, (zero, v_max))
+    lo, _ = _loops.rounds(iters, body, (zero, v_max), unroll=4)
     v = jnp.where(ok(v_max), v_max, lo)
     return jnp.where(scaler.feasibility_margin < 0, v_max, v)
 
@@ -484,7 +512,7 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     du, ddu = lax.stop_gradient(du), lax.stop_gradient(ddu)
     u_end = jnp.asarray(scaler.path.u_end, u.dtype)
     tiny = jnp.asarray(1e-6, u.dtype)
-    J_now = jnp.maximum(scaler.lookahead_safety * -b.dddu_min, tiny)
+    J_now = jnp.maximum(scaler.lookahead_safety * -report.ramp_jerk.lo, tiny)
     t0 = jnp.maximum(ddu, 0.0) / J_now
     s0 = jnp.maximum(du, 0.0) * t0 + 0.5 * jnp.maximum(ddu, 0.0) * t0 * t0
     frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2  # dense near u: a falling bound
@@ -508,9 +536,23 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
         # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
         # will have been ramped to 0
         peak = _acc_interval(scaler, d, v_peak, st)
-        return w, _acc_interval(scaler, d, s, st).lo, [tuple(r[1:]) for r in rows], betas, (peak.hi, peak.joint_hi)
+        iv = _acc_interval(scaler, d, s, st)
+        return (w, iv.lo, [tuple(r[1:]) for r in rows], betas, (peak.hi, peak.joint_hi),
+                (iv.hi, iv.empty, iv.joint_lo, iv.joint_hi))
 
-    w, s_lo, arrays, betas, (peak_hi, peak_joint) = jax.vmap(bounds_at)(ui)
+    w, s_lo, arrays, betas, (peak_hi, peak_joint), (s_hi_i, s_empty, s_jlo, s_jhi) = jax.vmap(bounds_at)(ui)
+
+    # The ramp ü → 0 itself crosses [u_{k+1}, u + s₀] at speeds up to the peak the guard
+    # plans to reach at R⁺: the velocity bound there caps R⁺ too (measured on a random RP
+    # spline: the minimum of a joint-velocity R⁺ lay inside the ramp, between the preview
+    # points, and q̇ went 0.13 % over).
+    def speed_at(ui_):
+        d = path_derivatives(scaler.path, ui_)
+        _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))
+        return _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=_speed_terms(scaler, d))
+
+    ramp_frac = jnp.arange(1, _RAMP_POINTS, dtype=u.dtype) / _RAMP_POINTS
+    w_ramp = jnp.min(jax.vmap(speed_at)(jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)))
     rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
     rows = [_bounds.Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
@@ -540,17 +582,39 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
         J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
         J_c = jnp.maximum(safety * J_c, tiny)
         v = jnp.maximum(v, jnp.min(_max_speed_to_brake(w, delta, A_c, J_c)))
+    v = jnp.where(s0 > 0, jnp.minimum(v, w_ramp), v)
     # Anticipation along the path (cf. _jerk_authority, which anticipates in u̇ only): while
     # ü > 0 is ramped to 0, u reaches u + s₀ at the peak speed; the acceleration rows there
     # bound ü now (never below 0). Measured on random RP splines: a torque row's S⁺ fell
     # with u faster than the torque-rate-limited ü could follow, τ 2 % over its limit.
     s_hi = jnp.maximum(peak_hi[0], 0.0)
     use = (ddu > 0) & (s_hi < b.ddu_max) & (scaler.jerk_margin >= 0)
+    s_hi, j_hi = jnp.where(use, s_hi, b.ddu_max), jnp.where(use, peak_joint[0], -1)
+    # ... and at every preview point: the acceleration interval there (at the speed braking
+    # passes it with), widened by what the ramp jerk can change ü by before u gets there,
+    # bounds ü now, again only towards 0. Its jerk-margin rows jump where f''' jumps (a
+    # spline knot): measured on random RP splines, a joint-jerk row's U⁺ fell from +29 to
+    # −12 at a knot while ü sat at −3.9 near S⁻, and q⃛ went 3.8 % over.
+    reach = (ui - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
+    slack = safety * reach
+    ok = ~s_empty & (scaler.jerk_margin >= 0)
+    cap_hi = jnp.where(ok, s_hi_i + slack * -report.ramp_jerk.lo, jnp.inf)
+    cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
+    i_hi, i_lo = jnp.argmin(cap_hi), jnp.argmax(cap_lo)
+    ant_hi = jnp.maximum(cap_hi[i_hi], jnp.maximum(b.ddu_min, 0.0))
+    ant_lo = jnp.minimum(cap_lo[i_lo], jnp.minimum(b.ddu_max, 0.0))
+    use_hi = ant_hi < s_hi
+    s_hi, j_hi = jnp.where(use_hi, ant_hi, s_hi), jnp.where(use_hi, s_jhi[i_hi], j_hi)
+    use_lo = ant_lo > b.ddu_min
+    s_lo_new = jnp.where(use_lo, ant_lo, b.ddu_min)
     feas = int(_bounds.Kind.FEASIBILITY)
-    kind = report.binding.kind.at[..., 3].set(jnp.where(use, feas, report.binding.kind[..., 3]))
-    joint = report.binding.joint.at[..., 3].set(jnp.where(use, peak_joint[0], report.binding.joint[..., 3]))
-    report = report._replace(bounds=b._replace(ddu_max=jnp.where(use, s_hi, b.ddu_max)),
-                             binding=_bounds.Binding(kind, joint))
+    kind, joint = report.binding.kind, report.binding.joint
+    set_hi, set_lo = use | use_hi, use_lo
+    kind = kind.at[..., 3].set(jnp.where(set_hi, feas, kind[..., 3])).at[..., 2].set(
+        jnp.where(set_lo, feas, kind[..., 2]))
+    joint = joint.at[..., 3].set(jnp.where(set_hi, j_hi, joint[..., 3])).at[..., 2].set(
+        jnp.where(set_lo, s_jlo[i_lo], joint[..., 2]))
+    report = report._replace(bounds=b._replace(ddu_max=s_hi, ddu_min=s_lo_new), binding=_bounds.Binding(kind, joint))
     return _lower_du_max(report, v, _bounds.Kind.LOOKAHEAD)
 
 
@@ -602,7 +666,8 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # ride above R⁺; leaving the look-ahead's R⁺ out gave back 2.357 s with a q̇ excess of
     # 1.1e-3 and a q⃛ excess of 3.9e-3 of the range, using the rate only while u̇ is above R⁺
     # gave the q̇ excess back at 2.458 s).
-    nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate)
+    ramp = None if report.ramp_jerk is None else cast(report.ramp_jerk)
+    nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate, ramp_jerk=ramp)
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]

@@ -1,0 +1,46 @@
+"""Property-suite cases that once failed, re-run with the suite's own outside checks.
+
+Each case in ``data/property_cases_rp.json`` violated a limit in the GPU run that it names
+(code 09f0944); ``why`` says which mechanism it exercises. They run as one vmapped batch
+through ``benchmarks/property_suite.py``'s ``run_chunk`` (finite differences of the sampled
+q) and ``recheck`` (MuJoCo's C inverse dynamics for τ and τ̇), and must now pass every
+check: no limit beyond the suite's tolerance, no NaN, no empty interval, path finished.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+import jaxscale as js
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import property_suite as ps  # noqa: E402
+
+TOL = 1e-3  # the suite's default, a fraction of each limit's range
+
+
+def test_recorded_failures_now_pass_the_outside_checks():
+    data = json.loads((ROOT / "tests" / "data" / "property_cases_rp.json").read_text())
+    records = data["cases"]
+    c = ps.cases_of(records)
+    robot = js.load_robot("rp")
+    m = js.mj_model("rp")
+    d = mujoco.MjData(m)
+    fn = jax.jit(jax.vmap(lambda cc: ps.run_chunk(robot, cc, 3500)))  # all traverse in < 3 s
+    out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
+    failed = {}
+    for i, r in enumerate(records):
+        vals, flags = ps.recheck(out, c, i, m, d, np.asarray(robot.coulomb), float(robot.eps), TOL)
+        assert r["flags_at_09f0944"], "a recorded case must have failed once"
+        if flags:
+            failed[r["case"]] = (flags, {k: float(v) for k, v in vals.items()}, r["why"])
+    assert not failed, failed
+    assert np.all(np.isfinite(out["T"])) and np.all(out["T"] < 3.4)
