@@ -8,7 +8,7 @@ sequence (the filter's 40 bisections, each with a ramp-length search of up to 21
 40-round feasibility searches), which matches the 6.6 ms per step measured for the Panda
 at batch 1024 on an H200. There the short inner search is unrolled into its caller, and
 the outer bisections are unrolled by ``unroll`` rounds per loop trip (a full unroll of
-everything took 11 minutes to compile on the CPU, against 1.7).
+everything took 11 minutes to compile on the CPU, against 1.4 rolled).
 ``lax.platform_dependent`` picks the variant when the computation is lowered; ``style``
 forces one (benchmarks, tests).
 """

@@ -35,9 +35,10 @@ def test_fixed_rounds_match_between_variants_and_sqrt():
 
 
 def test_scaler_trajectory_is_the_same_with_unrolled_loops():
-    """The whole RP scaler (torque rows, look-ahead): the filter's ramp-length search stops
-    early when rolled and runs all its rounds when unrolled; the results agree."""
-    sc = js.Scaler(js.rp_ellipse(), js.rp_limits(), dt=1e-3, robot=js.load_robot("rp"), lookahead_points=4)
+    """The whole RP scaler (kinematic rows, feasibility bound, look-ahead): the filter's
+    ramp-length search stops early when rolled and runs all its rounds when unrolled; the
+    results agree. (Kinematic rows keep the two compilations short; the loops are the same.)"""
+    sc = js.Scaler(js.rp_ellipse(), js.rp_limits()._replace(tau=None, taud=None), dt=1e-3, lookahead_points=4)
     law = js.TimeLaw(jnp.asarray([-1e30, 0.0]), jnp.asarray([[0.0, 0.0], [0.0, 1.5]]))
     out, loops = {}, {}
     for style in ("rolled", "unrolled"):
