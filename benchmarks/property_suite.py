@@ -189,9 +189,8 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
     rng = np.random.default_rng(seed)
     fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name])))
-    keys = KEYS
-    counts = {k: 0 for k in (*keys, "nan", "unfinished", "empty")}
-    worst = {k: 0.0 for k in keys}
+    counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
+    worst = {k: 0.0 for k in KEYS}
     T = []
     failures: list[dict] = []
     t0 = time.perf_counter()
@@ -202,14 +201,14 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
         for i in range(b):
             vals, flags = recheck(out, c, i, m, d, coulomb, eps, tol)
-            for k in keys:
+            for k in KEYS:
                 worst[k] = max(worst[k], float(vals[k]))
                 counts[k] += int(vals[k] > tol)
             for k in ("nan", "unfinished", "empty"):
                 counts[k] += int(out[k][i])
             if flags and len(failures) < MAX_RECORDS:  # the case itself, to re-run it alone
                 failures.append({"case": done + i, "flags": flags,
-                                 "excess": {k: float(vals[k]) for k in keys},
+                                 "excess": {k: float(vals[k]) for k in KEYS},
                                  "input": {"w": c["w"][i].tolist(), "v": float(c["v"][i]), "u0": float(c["u0"][i]),
                                            "lims": {k: [lo[i].tolist(), hi[i].tolist()]
                                                     for k, (lo, hi) in c["lims"].items()}}})

@@ -49,7 +49,7 @@ def rounds(n: int, body: Callable, init, until_converged: Callable | None = None
         if until_converged is None:
             return lax.fori_loop(0, n, lambda _, x: body(x), c)
         # the round counter bounds the loop at n rounds whatever the predicate says
-        k, c = lax.while_loop(lambda kc: (kc[0] < n) & ~until_converged(kc[1]),
+        _, c = lax.while_loop(lambda kc: (kc[0] < n) & ~until_converged(kc[1]),
                               lambda kc: (kc[0] + 1, body(kc[1])), (0, c))
         return c
 

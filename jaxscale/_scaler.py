@@ -296,15 +296,10 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     on = scaler.jerk_margin >= 0
     lo_new = jnp.where(on & (lo > b.ddu_min), lo, b.ddu_min)
     hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
-    kind, joint = report.binding.kind, report.binding.joint
-    set_lo, set_hi = lo_new != b.ddu_min, hi_new != b.ddu_max
-    kind = kind.at[..., 2].set(jnp.where(set_lo, k_lo, kind[..., 2])).at[..., 3].set(
-        jnp.where(set_hi, k_hi, kind[..., 3]))
-    joint = joint.at[..., 2].set(jnp.where(set_lo, j_lo, joint[..., 2])).at[..., 3].set(
-        jnp.where(set_hi, j_hi, joint[..., 3]))
+    binding = _tag(report.binding, 2, lo_new != b.ddu_min, k_lo, j_lo)
+    binding = _tag(binding, 3, hi_new != b.ddu_max, k_hi, j_hi)
     empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
-    return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new),
-                           binding=_bounds.Binding(kind, joint), empty=empty)
+    return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new), binding=binding, empty=empty)
 
 
 def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p, st_p) -> BoundsReport:
@@ -419,13 +414,24 @@ def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40, st=None):
     return jnp.where(scaler.feasibility_margin < 0, v_max, v)
 
 
+def _tag(binding: _bounds.Binding, i: int, where, kind, joint) -> _bounds.Binding:
+    """Binding with bound i (the order of Bounds' fields) set to (kind, joint) where ``where``."""
+    return _bounds.Binding(binding.kind.at[..., i].set(jnp.where(where, kind, binding.kind[..., i])),
+                           binding.joint.at[..., i].set(jnp.where(where, joint, binding.joint[..., i])))
+
+
 def _lower_du_max(report: BoundsReport, v, kind) -> BoundsReport:
     """R⁺ ← min(R⁺, v), tagging the binding kind where v is the smaller."""
     b = report.bounds
-    lowered = v < b.du_max
-    k = report.binding.kind.at[..., 1].set(jnp.where(lowered, int(kind), report.binding.kind[..., 1]))
-    j = report.binding.joint.at[..., 1].set(jnp.where(lowered, -1, report.binding.joint[..., 1]))
-    return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v)), binding=_bounds.Binding(k, j))
+    return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v)),
+                           binding=_tag(report.binding, 1, v < b.du_max, int(kind), -1))
+
+
+def _velocity_bound(scaler: Scaler, d, du, st):
+    """R⁺ at path derivatives d: the velocity rows (kinematic, so the speed du only sets
+    the shapes), lowered to the feasibility bound R̃⁺ (speed terms ``st``)."""
+    _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))
+    return _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=st)
 
 
 def _brake_distance(v, w, A, J):
@@ -525,9 +531,8 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
 
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))  # velocity rows are kinematic
         st = _speed_terms(scaler, d)
-        w = _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=st)
+        w = _velocity_bound(scaler, d, du, st)
         # Braking passes this point at a speed no higher than w or the peak speed: the
         # braking authority is taken there — joint acceleration, path and torque rows
         # (speed terms already evaluated) and the jerk-level rows as affine functions of ü.
@@ -548,8 +553,7 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     # points, and q̇ went 0.13 % over).
     def speed_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))
-        return _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=_speed_terms(scaler, d))
+        return _velocity_bound(scaler, d, du, _speed_terms(scaler, d))
 
     ramp_frac = jnp.arange(1, _RAMP_POINTS, dtype=u.dtype) / _RAMP_POINTS
     w_ramp = jnp.min(jax.vmap(speed_at)(jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)))
@@ -608,13 +612,8 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     use_lo = ant_lo > b.ddu_min
     s_lo_new = jnp.where(use_lo, ant_lo, b.ddu_min)
     feas = int(_bounds.Kind.FEASIBILITY)
-    kind, joint = report.binding.kind, report.binding.joint
-    set_hi, set_lo = use | use_hi, use_lo
-    kind = kind.at[..., 3].set(jnp.where(set_hi, feas, kind[..., 3])).at[..., 2].set(
-        jnp.where(set_lo, feas, kind[..., 2]))
-    joint = joint.at[..., 3].set(jnp.where(set_hi, j_hi, joint[..., 3])).at[..., 2].set(
-        jnp.where(set_lo, s_jlo[i_lo], joint[..., 2]))
-    report = report._replace(bounds=b._replace(ddu_max=s_hi, ddu_min=s_lo_new), binding=_bounds.Binding(kind, joint))
+    binding = _tag(_tag(report.binding, 3, use | use_hi, feas, j_hi), 2, use_lo, feas, s_jlo[i_lo])
+    report = report._replace(bounds=b._replace(ddu_max=s_hi, ddu_min=s_lo_new), binding=binding)
     return _lower_du_max(report, v, _bounds.Kind.LOOKAHEAD)
 
 
@@ -666,8 +665,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # ride above R⁺; leaving the look-ahead's R⁺ out gave back 2.357 s with a q̇ excess of
     # 1.1e-3 and a q⃛ excess of 3.9e-3 of the range, using the rate only while u̇ is above R⁺
     # gave the q̇ excess back at 2.458 s).
-    ramp = None if report.ramp_jerk is None else cast(report.ramp_jerk)
-    nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate, ramp_jerk=ramp)
+    nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate, ramp_jerk=cast(report.ramp_jerk))
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
