@@ -1,15 +1,17 @@
 """Randomised property suite: random splines, asymmetric limits, reference laws and start points.
 
     python benchmarks/property_suite.py [--cases 100000] [--chunk 2048 [512]] [--seed 0] [--robots rp panda7]
-                                        [--json out.json] [--max-seconds S]
+                                        [--json out.json] [--max-seconds S] [--curve 512]
 
-The JSON keeps, per robot, the counts and the inputs of up to 200 failing cases;
-``replay(robot, record)`` re-runs one of them alone with its whole trajectory.
+The JSON keeps, per robot, the counts, the number of failing cases, the inputs of up to 200
+failing cases and of the case of each limit's worst excess; ``replay(robot, record)``
+re-runs one of them alone with its whole trajectory.
 
 Each case: a random 5-waypoint spline for the robot (RP or the Panda-like arm), random
 asymmetric limits (each side of each of the five limits × U(0.5, 1.5) of the nominal ones),
 a constant-speed reference u_d = u0 + v·t with v ~ U(0.3, 3), and a random start u0 ~ U(0, 0.2)
-at rest; jaxscale in model-based mode (torque and torque-rate rows, look-ahead 16) scales it.
+at rest; jaxscale in model-based mode (torque and torque-rate rows, look-ahead 16 with a
+512-point velocity curve, ``--curve``) scales it.
 
 Re-checked outside jaxscale's own numbers:
 - joint velocity, acceleration, jerk by first, second and third finite differences of the
@@ -47,6 +49,7 @@ N_WP = 5
 HOME = {"panda7": np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785]), "rp": np.asarray(js.rp_ellipse()(0.0))}
 SPREAD = {"panda7": 0.5, "rp": 0.4}
 MAX_RECORDS = 200  # failing cases kept (inputs and excesses) per robot
+CURVE = 512  # points of the scaler's velocity curve (js.with_velocity_curve; 0: none); --curve
 STEPS = {"panda7": 6000, "rp": 6000}  # 6 s: the median traversal takes 2–2.5 s
 
 
@@ -75,22 +78,24 @@ def draw(name: str, n: int, rng: np.random.Generator):
     return {"w": w, "m": spline_second(w), "lims": lims, "v": rng.uniform(0.3, 3.0, n), "u0": rng.uniform(0.0, 0.2, n)}
 
 
-def make_case(robot: js.Robot, c: dict) -> tuple[js.Scaler, js.TimeLaw, jax.Array]:
+def make_case(robot: js.Robot, c: dict, curve: int = CURVE) -> tuple[js.Scaler, js.TimeLaw, jax.Array]:
     path = js.Path(_spline_fn, {"waypoints": c["w"], "second": c["m"]}, jnp.asarray(1.0))
     lim = js.JointLimits(**{k: js.Limit(lo, hi) for k, (lo, hi) in c["lims"].items()})
     sc = js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16)
+    if curve:
+        sc = js.with_velocity_curve(sc, curve)
     law = js.TimeLaw(jnp.asarray([-1e30, 0.0]), jnp.stack([jnp.stack([c["u0"], 0.0 * c["v"]]),
                                                            jnp.stack([c["u0"], c["v"]])]))
     return sc, law, c["u0"]
 
 
-def run_chunk(robot, c, n_steps):
+def run_chunk(robot, c, n_steps, curve: int = CURVE):
     """One case, its checks accumulated step by step (memory independent of the horizon).
 
     A ``lax.while_loop`` that stops at the first sample at the path end (or after
     ``n_steps``); under ``vmap`` a chunk runs until its last case is done.
     """
-    sc, law, u0 = make_case(robot, c)
+    sc, law, u0 = make_case(robot, c, curve)
     lim = sc.limits
     state = js.scaler_init(sc, u0)
     u_end = sc.path.u_end
@@ -181,18 +186,26 @@ def cases_of(records: list[dict]) -> dict:
 
 
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
-        max_seconds: float = float("inf"), on_chunk=None) -> dict:
+        max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE) -> dict:
     """Run ``n_cases`` cases in chunks; ``on_chunk(result so far)`` after each chunk."""
     robot = js.load_robot(name)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
     rng = np.random.default_rng(seed)
-    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name])))
+    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name], curve)))
     counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in KEYS}
+    worst_case: dict[str, dict] = {}  # the case of each worst excess, kept beyond MAX_RECORDS
+    failed = 0
     T = []
     failures: list[dict] = []
+
+    def record(i, c, flags, vals, base):  # the case itself, to re-run it alone
+        return {"case": base + i, "flags": flags, "excess": {k: float(vals[k]) for k in KEYS},
+                "input": {"w": c["w"][i].tolist(), "v": float(c["v"][i]), "u0": float(c["u0"][i]),
+                          "lims": {k: [lo[i].tolist(), hi[i].tolist()] for k, (lo, hi) in c["lims"].items()}}}
+
     t0 = time.perf_counter()
     done = 0
     while done < n_cases and time.perf_counter() - t0 < max_seconds:
@@ -202,42 +215,43 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         for i in range(b):
             vals, flags = recheck(out, c, i, m, d, coulomb, eps, tol)
             for k in KEYS:
+                if vals[k] > tol and vals[k] > worst[k]:
+                    worst_case[k] = record(i, c, flags, vals, done)
                 worst[k] = max(worst[k], float(vals[k]))
                 counts[k] += int(vals[k] > tol)
             for k in ("nan", "unfinished", "empty"):
                 counts[k] += int(out[k][i])
-            if flags and len(failures) < MAX_RECORDS:  # the case itself, to re-run it alone
-                failures.append({"case": done + i, "flags": flags,
-                                 "excess": {k: float(vals[k]) for k in KEYS},
-                                 "input": {"w": c["w"][i].tolist(), "v": float(c["v"][i]), "u0": float(c["u0"][i]),
-                                           "lims": {k: [lo[i].tolist(), hi[i].tolist()]
-                                                    for k, (lo, hi) in c["lims"].items()}}})
+            failed += int(bool(flags))
+            if flags and len(failures) < MAX_RECORDS:
+                failures.append(record(i, c, flags, vals, done))
         T.extend(out["T"][:b].tolist())
         done += b
         rate_ = done / (time.perf_counter() - t0)
         log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
-        res = {"robot": name, "cases": done, "steps": STEPS[name], "seed": seed, "tol": tol, "counts": dict(counts),
-               "worst": dict(worst), "traversal_time_median": float(np.median(T)),
-               "seconds": time.perf_counter() - t0, "chunk": chunk, "failures": failures}
+        res = {"robot": name, "cases": done, "steps": STEPS[name], "seed": seed, "tol": tol, "curve": curve,
+               "failed": failed, "counts": dict(counts), "worst": dict(worst),
+               "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0, "chunk": chunk,
+               "failures": failures, "worst_cases": worst_case}
         if on_chunk is not None:
             on_chunk(res)
     return res
 
 
-def replay(name: str, record: dict, n_steps: int | None = None):
+def replay(name: str, record: dict, n_steps: int | None = None, curve: int = CURVE):
     """Re-run one recorded failing case alone (``failures`` entry of the JSON): its trajectory."""
     inp = record["input"]
     w = np.asarray(inp["w"])[None]
     c = {"w": w[0], "m": spline_second(w)[0], "v": np.asarray(inp["v"]), "u0": np.asarray(inp["u0"]),
          "lims": {k: (np.asarray(lo), np.asarray(hi)) for k, (lo, hi) in inp["lims"].items()}}
     c = jax.tree.map(jnp.asarray, c)
-    sc, law, u0 = make_case(js.load_robot(name), c)
+    sc, law, u0 = make_case(js.load_robot(name), c, curve)
     return sc, jax.jit(js.scale, static_argnums=2)(sc, law, n_steps or STEPS[name], u0)
 
 
 def row(r: dict) -> str:
     c, w = r["counts"], r["worst"]
-    return (f"| {r['robot']} | {r['cases']} | {c['qd']} | {c['qdd']} | {c['qddd']} | {c['tau']} | {c['taud']} | "
+    return (f"| {r['robot']} | {r['cases']} | {r['failed']} | {c['qd']} | {c['qdd']} | {c['qddd']} | {c['tau']} "
+            f"| {c['taud']} | "
             f"{c['nan']} | {c['unfinished']} | {c['empty']} | "
             + " ".join(f"{w[k]:.1e}" for k in ("qd", "qdd", "qddd", "tau", "taud"))
             + f" | {r['traversal_time_median']:.3f} | {r['seconds']:.0f} |")
@@ -251,11 +265,13 @@ def main() -> None:
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--json", default=None)
+    ap.add_argument("--curve", type=int, default=CURVE,
+                    help="points of the scalers' velocity curve (js.with_velocity_curve); 0: none")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
     a = ap.parse_args()
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
-    header = ("| robot | cases | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval | worst (q̇ q̈ q⃛ τ τ̇) "
-              "| median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    header = ("| robot | cases | failed | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval "
+              "| worst (q̇ q̈ q⃛ τ τ̇) | median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     if len(a.chunk) not in (1, len(a.robots)):
         raise SystemExit(f"--chunk: give one value or one per robot ({len(a.robots)}), got {len(a.chunk)}")
     chunks = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk
@@ -268,7 +284,7 @@ def main() -> None:
 
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
         res.append(run(r, a.cases // len(a.robots), chunks[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
-                       on_chunk=dump))
+                       on_chunk=dump, curve=a.curve))
         print(header, row(res[-1]), sep="\n", flush=True)
     print(header, *map(row, res), sep="\n")
 

@@ -58,6 +58,7 @@ from ._scaler import (
     scale,
     scaler_init,
     scaler_step,
+    with_velocity_curve,
 )
 from ._scenarios import PAPER_ERRORS, SCENARIOS, paper_scenario, rp_limits
 from ._sharding import batch_axes, batch_mesh, replicate, scale_batch, shard_batch, sharded_vmap, simulate_batch

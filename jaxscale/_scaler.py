@@ -59,6 +59,9 @@ class Scaler:
     tool_limits: limits on the tool's twist, acceleration and jerk (thesis (3.9)–(3.11));
       the path must carry its tool pose (:func:`~jaxscale.ik_path`, :func:`~jaxscale.with_tool`).
       ψ scales the tool velocity limits too.
+    velocity_curve: R⁺ (velocity rows lowered to R̃⁺) sampled on a uniform grid of u over
+      [0, u_end], set by :func:`with_velocity_curve`; the look-ahead then also brakes to
+      every grid segment in its horizon, not only to its preview points (``None``: off).
     """
 
     path: Path
@@ -74,12 +77,13 @@ class Scaler:
     feasibility_margin: Array | float = 0.1
     jerk_margin: Array | float = 0.2
     tool_limits: ToolLimits | None = None
+    velocity_curve: Array | None = None
 
 
 jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
-                 "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits"],
+                 "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve"],
     meta_fields=["predictive", "lookahead_points"],
 )
 
@@ -208,7 +212,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
 
 
 _ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
-_RAMP_POINTS = 4  # the look-ahead's velocity bound is also read at 3 points inside the ramp ü → 0
+_RAMP_POINTS = 4  # points along the ramp ü → 0: R⁺ at 3 inside it (look-ahead), the ramp jerk at 4 (end included)
 
 
 def _end_rows(scaler: Scaler, d, v, ddu, st, T):
@@ -307,12 +311,14 @@ def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p
 
     The jerk-level rows are affine in ü, so the jerk interval is a concave function of ü
     (a max of affine lower ends, a min of upper ones) and its smallest authority over the
-    ramp ü → 0 lies at one of its ends: now, or at ü = 0 — taken both at the current state
-    (offsets γ at ü = 0) and at the predicted one (speed v_p, closed form). Measured on
+    ramp ü → 0 lies at one of its ends at a fixed speed: now, or at ü = 0 — taken both at
+    the current state (offsets γ at ü = 0) and at the predicted one (speed v_p, closed
+    form) — and, as the speed changes, at points along the ramp. Measured on
     random RP splines: a joint-jerk row's U⁻ shrank from −26 to −18 while ü fell from 1.1 to
     0.2; the velocity guard, planning with U⁻ now, ran q̇ 0.9 % over its limit. The ramp
     jerk keeps at least a tenth of the jerk bound, so that a closing row slows the ramp
-    but does not stall it.
+    but does not stall it. Measured (seed-7 case 83): U⁻ went −29.3 → −28.0 → −33.4 over a
+    ramp from ü = 3.2 while u̇ doubled; planned with −29.3 from its ends, q̇ ran 0.16 % over.
     """
     b = report.bounds
     now = _bounds.intersect([r._replace(d=g) for r, g in zip(rows, gammas, strict=True)])
@@ -322,6 +328,24 @@ def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p
     for iv in (now, pred):
         lo = jnp.where(iv.empty, lo, jnp.maximum(lo, iv.lo))
         hi = jnp.where(iv.empty, hi, jnp.minimum(hi, iv.hi))
+    # u̇ moves on during the ramp, so the rows' ü-terms (3f''u̇ü, β(u̇)ü) change with the
+    # product of a rising (falling) u̇ and a falling |ü|: the least authority can lie inside
+    # the ramp. The rows are also read at 4 points along it, at the ramp jerk found so far
+    # (the smaller J, the longer the ramp and the larger the speed change).
+    J = jnp.where(ddu > 0, -jnp.minimum(lo, 0.1 * b.dddu_min), jnp.maximum(hi, 0.1 * b.dddu_max))
+    dv = ddu * jnp.abs(ddu) / jnp.maximum(J, 1e-9)
+    dv = jnp.where(jnp.isfinite(dv), dv, 0.0)
+
+    def along(phi):  # the state a fraction phi of the way through the ramp: ü = (1 − phi)·ü
+        rows_phi, betas_phi = _jerk_rows_at(scaler, d_p, jnp.maximum(v_p + dv * (phi - 0.5 * phi * phi), 0.0), st_p)
+        a = ((1.0 - phi) * ddu)[..., None]
+        iv = _bounds.intersect([r._replace(d=r.d + bt * a) for r, bt in zip(rows_phi, betas_phi, strict=True)])
+        return jnp.where(iv.empty, -jnp.inf, iv.lo), jnp.where(iv.empty, jnp.inf, iv.hi)
+
+    phis = jnp.arange(1, _RAMP_POINTS + 1, dtype=ddu.dtype) / _RAMP_POINTS
+    lo_phi, hi_phi = jax.vmap(along)(phis)
+    lo = jnp.maximum(lo, jnp.max(lo_phi, axis=0))
+    hi = jnp.minimum(hi, jnp.min(hi_phi, axis=0))
     lo = jnp.where(ddu > 0, jnp.minimum(lo, 0.1 * b.dddu_min), b.dddu_min)
     hi = jnp.where(ddu < 0, jnp.maximum(hi, 0.1 * b.dddu_max), b.dddu_max)
     return report._replace(ramp_jerk=_bounds.Limit(lo, hi))
@@ -432,6 +456,46 @@ def _velocity_bound(scaler: Scaler, d, du, st):
     the shapes), lowered to the feasibility bound R̃⁺ (speed terms ``st``)."""
     _, vel, _, _ = _kinematic_levels(scaler, d, du, jnp.zeros_like(du))
     return _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=st)
+
+
+def with_velocity_curve(scaler: Scaler, n: int = 512) -> Scaler:
+    """``scaler`` with its ``velocity_curve``: R⁺ at n evenly spaced u in [0, u_end].
+
+    The look-ahead's preview points lie at u + u̇·τ·(i/N)²: a dip of R⁺ narrower than their
+    spacing is seen only when it is near, too late to brake for, and is found and lost
+    again as the points slide (measured on a random RP spline: a feasibility dip 0.008
+    wide in u, R⁺ 0.56 → 0.34, made the look-ahead's R⁺ jump between 0.34 and 0.50 from
+    one step to the next; the motion ran into it at 0.46 and τ̇ went 12 % over). With the
+    curve, every segment of the grid within the horizon is a braking target too, its value
+    the smaller of its two ends. Jittable and differentiable; compute it again (inside the
+    traced function) when the limits, ψ or the model change. Cost: n feasibility searches
+    once, and 3n closed-form braking speeds per step.
+    """
+    if n < 2:
+        raise ValueError(f"n: the velocity curve needs at least 2 points, got {n}")
+    if jnp.ndim(scaler.path.u_end) != 0:
+        raise ValueError("scaler: its path is a batch (u_end has shape "
+                         f"{jnp.shape(scaler.path.u_end)}); call with_velocity_curve inside jax.vmap")
+    u = jnp.linspace(0.0, 1.0, n, dtype=jnp.result_type(scaler.path.u_end, float)) * scaler.path.u_end
+
+    def at(u_):
+        d = path_derivatives(scaler.path, u_)
+        return _velocity_bound(scaler, d, jnp.zeros_like(u_), _speed_terms(scaler, d))
+
+    return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u))
+
+
+def _curve_targets(scaler: Scaler, u_next, u_last):
+    """Braking targets of ``scaler.velocity_curve``: each grid segment [u_j, u_{j+1}] ahead of
+    u_{k+1} and starting before u_last gives (position max(u_j, u_{k+1}), the segment's
+    smaller end — at u_{k+1} the curve's value there —, active)."""
+    c = scaler.velocity_curve
+    m = c.shape[-1]
+    ug = jnp.linspace(0.0, 1.0, m, dtype=c.dtype) * scaler.path.u_end
+    left = jnp.where(ug[:-1] < u_next, jnp.interp(u_next, ug, c), c[:-1])
+    value = jnp.minimum(left, c[1:])
+    active = (ug[1:] > u_next) & (ug[:-1] <= u_last)
+    return jnp.maximum(ug[:-1], u_next), value, active
 
 
 def _brake_distance(v, w, A, J):
@@ -580,12 +644,22 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
         return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
 
     j0 = authority(jnp.zeros_like(A))
+    curve = scaler.velocity_curve is not None
+    if curve:  # the grid segments in the horizon, each with the authority of the preview points before it
+        pos, w_g, on = _curve_targets(scaler, u_next, ui[-1])
+        idx = jnp.clip(jnp.searchsorted(ui, pos), 0, n)
+        d_g = jnp.where(on, jnp.maximum(pos - u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
+        w_g = jnp.where(on, jnp.maximum(w_g, 0.0), 1.0)
     v = jnp.zeros_like(du)
     for frac in (1.0, 0.5, 0.25):
         A_c = frac * A
         J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
         J_c = jnp.maximum(safety * J_c, tiny)
-        v = jnp.maximum(v, jnp.min(_max_speed_to_brake(w, delta, A_c, J_c)))
+        v_c = jnp.min(_max_speed_to_brake(w, delta, A_c, J_c))
+        if curve:
+            v_g = _max_speed_to_brake(w_g, d_g, A_c[idx], J_c[idx])
+            v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf)))
+        v = jnp.maximum(v, v_c)
     v = jnp.where(s0 > 0, jnp.minimum(v, w_ramp), v)
     # Anticipation along the path (cf. _jerk_authority, which anticipates in u̇ only): while
     # ü > 0 is ramped to 0, u reaches u + s₀ at the peak speed; the acceleration rows there

@@ -80,6 +80,15 @@ def check_scaler(scaler) -> None:
             _check_limit(f"tool_limits.{field}", getattr(scaler.tool_limits, field), 6, allow_inf=True)
     if scaler.lookahead_points < 0:
         raise ValueError(f"lookahead_points: must be >= 0, got {scaler.lookahead_points}")
+    curve = scaler.velocity_curve
+    if curve is not None:
+        if np.ndim(curve) < 1 or np.shape(curve)[-1] < 2:
+            raise ValueError(f"velocity_curve: expected at least 2 samples along its last axis, got shape "
+                             f"{np.shape(curve)}; build it with js.with_velocity_curve(scaler, n)")
+        if scaler.lookahead_points == 0:
+            raise ValueError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0")
+        if _concrete(curve) and not np.all(np.asarray(curve, float) >= 0):
+            raise ValueError("velocity_curve: R⁺ samples must be >= 0 (NaN or a negative value found)")
     if not _concrete((scaler.dt, scaler.psi, scaler.lookahead_horizon, scaler.lookahead_safety, path.u_end)):
         return
     dt = np.asarray(scaler.dt, float)

@@ -3,8 +3,9 @@
 Each case in ``data/property_cases_rp.json`` violated a limit in the GPU run that it names
 (code 09f0944); ``why`` says which mechanism it exercises. They run as one vmapped batch
 through ``benchmarks/property_suite.py``'s ``run_chunk`` (finite differences of the sampled
-q) and ``recheck`` (MuJoCo's C inverse dynamics for τ and τ̇), and must now pass every
-check: no limit beyond the suite's tolerance, no NaN, no empty interval, path finished.
+q) and ``recheck`` (MuJoCo's C inverse dynamics for τ and τ̇), with the suite's scaler
+(look-ahead 16 and its 512-point velocity curve), and must now pass every check: no limit
+beyond the suite's tolerance, no NaN, no empty interval, path finished.
 """
 
 from __future__ import annotations

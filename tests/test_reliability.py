@@ -70,6 +70,17 @@ def test_bad_scaler_parameters():
     raises(ValueError, "n_steps", js.scale, js.Scaler(PATH, LIM), LAW, 0)
 
 
+def test_bad_velocity_curve():
+    sc = js.Scaler(PATH, LIM, lookahead_points=4)
+    raises(ValueError, "n", js.with_velocity_curve, sc, 1)
+    batch = js.Scaler(js.stack_paths([PATH, PATH]), LIM, lookahead_points=4)
+    raises(ValueError, "inside jax.vmap", js.with_velocity_curve, batch, 8)
+    for bad in (jnp.ones(1), jnp.asarray([1.0, np.nan, 1.0]), -jnp.ones(4)):
+        raises(ValueError, "velocity_curve", js.scale, dataclasses.replace(sc, velocity_curve=bad), LAW, 10)
+    no_lookahead = dataclasses.replace(sc, lookahead_points=0, velocity_curve=jnp.ones(4))
+    raises(ValueError, "velocity_curve", js.scale, no_lookahead, LAW, 10)
+
+
 def test_mjcf_that_does_not_parse_or_has_unsupported_joints(tmp_path):
     raises(ValueError, "robot", js.load_robot, "<mujoco><worldbody><body></mujoco>")
     raises(ValueError, "robot", js.load_robot, str(tmp_path / "missing.xml"))

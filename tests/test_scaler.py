@@ -1,5 +1,6 @@
 """The online scaler and whole-horizon scaling: limits met, vmap, grad."""
 
+import dataclasses
 import functools
 
 import jax
@@ -192,3 +193,53 @@ def test_closed_form_braking_speed_solves_the_braking_distance():
     v32 = np.asarray(_brake_speed(*(jnp.asarray(x, jnp.float32) for x in (w, delta, A, J))))
     assert v32.dtype == np.float32
     np.testing.assert_allclose(v32, lo, rtol=2e-6, atol=1e-6)
+
+
+def _bump(u, p):
+    """A 2-joint path whose first joint speeds up sharply near u = 0.5: f'₁ = 1 + (a/w)·sech²."""
+    return jnp.stack([u + p["a"] * jnp.tanh((u - 0.5) / p["w"]), 0.3 * u])
+
+
+BUMP = js.Path(_bump, {"a": jnp.asarray(0.005), "w": jnp.asarray(0.0005)}, 1.0)
+BUMP_LIMITS = js.JointLimits(qd=js.limit([-1.0, -1.0], [1.0, 1.0]), qdd=js.limit([-6.0, -6.0], [6.0, 6.0]),
+                             qddd=js.limit([-200.0, -200.0], [200.0, 200.0]))
+
+
+def test_velocity_curve_is_the_velocity_bound_on_its_grid():
+    """Kinematic velocity rows only (feasibility off): R⁺(u) = min_i q̇ᵢ⁺/|f'ᵢ(u)|, with f'
+    from central differences of the path function — an independent reference."""
+    sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), feasibility_margin=-1.0, jerk_margin=-1.0)
+    curve = np.asarray(js.with_velocity_curve(sc, 301).velocity_curve)
+    u = np.linspace(0.0, 1.0, 301)
+    h = 1e-7  # truncation error ~h²·f'''/6 ~ 1e-7 relative at the dip, rounding ~1e-9
+    q = lambda x: np.asarray(_bump(jnp.asarray(x), BUMP.params))  # noqa: E731
+    f1 = np.stack([(q(x + h) - q(x - h)) / (2 * h) for x in u])
+    np.testing.assert_allclose(curve, np.min(1.0 / np.abs(f1), axis=1), rtol=1e-6)
+    assert curve.min() < 0.15 and curve.max() > 0.99  # the dip: f'₁ up to 1 + 0.005/0.0005
+    with pytest.raises(ValueError, match="n:"):
+        js.with_velocity_curve(sc, 1)
+
+    # differentiable: R⁺ ∝ the velocity limits here, so d Σ R⁺ / d(scale) = Σ R⁺ at scale 1
+    def total(k):
+        lim = js.JointLimits(qd=js.Limit(BUMP_LIMITS.qd.lo * k, BUMP_LIMITS.qd.hi * k))
+        return jnp.sum(js.with_velocity_curve(dataclasses.replace(sc, limits=lim), 301).velocity_curve)
+
+    assert float(jax.grad(total)(1.0)) == pytest.approx(float(curve.sum()), rel=1e-10)
+
+
+def test_velocity_curve_lets_the_lookahead_brake_for_a_narrow_dip():
+    """R⁺ dips from 1 to 0.09 within ~0.002 of u = 0.5. The preview points (up to
+    u̇·τ·31/256 ≈ 0.06 apart far ahead) step over it until it is too near to brake for
+    with q̈ ≤ 6: q̇₁ runs several times over its limit (measured: 6.4×). With the
+    512-point velocity curve (grid spacing 0.002) every limit is met, re-checked by finite
+    differences of the sampled q."""
+    sc = js.Scaler(BUMP, BUMP_LIMITS, dt=1e-3, lookahead_points=16)
+    law = js.constant_speed(0.9)
+    tr = scale_jit(sc, law, 3000)
+    dq = np.diff(np.asarray(tr.samples.q)[:, 0]) / 1e-3
+    assert np.max(dq) > 1.5, np.max(dq)  # without the curve: far over the limit of 1
+    tr = scale_jit(js.with_velocity_curve(sc, 512), law, 3000)
+    s = tr.samples
+    assert bool(s.done[-1]) and not bool(tr.any_empty)
+    n = int(np.argmax(np.asarray(s.done))) + 1
+    check_limits_by_finite_differences(s, BUMP_LIMITS, 1e-3, n, rtol=3e-3)
