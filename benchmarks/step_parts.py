@@ -63,6 +63,7 @@ def main() -> None:
             du, ddu = jnp.asarray(1.0), jnp.asarray(0.3)
             sc0 = js.Scaler(path, lim, dt=1e-3, robot=robot, lookahead_points=0)
             sc16 = js.Scaler(path, lim, dt=1e-3, robot=robot, lookahead_points=16)
+            sc16c = js.with_velocity_curve(sc16, 512)
             deriv = lambda u: _scaler.path_derivatives(path, u)  # noqa: E731
             bounds = _scaler.estimate_bounds(sc0, u, du, ddu)[0].bounds
             fs = _filter.filter_init(u, du, ddu)
@@ -81,6 +82,8 @@ def main() -> None:
                                                    (u, du, ddu)),
                 "bounds estimator, look-ahead 16": (lambda u, du, ddu: _scaler.estimate_bounds(sc16, u, du, ddu)[0],
                                                     (u, du, ddu)),
+                "bounds estimator, look-ahead 16 + velocity curve 512": (
+                    lambda u, du, ddu: _scaler.estimate_bounds(sc16c, u, du, ddu)[0], (u, du, ddu)),
                 "filter step": (lambda fs, r, b: _filter.filter_step(fs, r, b, 1e-3), (fs, ref, bounds)),
             }
             for label, (fn, args) in parts.items():
