@@ -459,7 +459,7 @@ def with_velocity_curve(scaler: Scaler, n: int = 512) -> Scaler:
     if jnp.ndim(scaler.path.u_end) != 0:
         raise ValueError("scaler: its path is a batch (u_end has shape "
                          f"{jnp.shape(scaler.path.u_end)}); call with_velocity_curve inside jax.vmap")
-    u = jnp.linspace(0.0, 1.0, n, dtype=jnp.result_type(scaler.path.u_end, float)) * scaler.path.u_end
+    u = _curve_grid(scaler, n, jnp.result_type(scaler.path.u_end, float))
 
     def at(u_):
         d = path_derivatives(scaler.path, u_)
@@ -468,13 +468,17 @@ def with_velocity_curve(scaler: Scaler, n: int = 512) -> Scaler:
     return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u))
 
 
+def _curve_grid(scaler: Scaler, n: int, dtype):
+    """The u of ``velocity_curve``'s samples: n evenly spaced in [0, u_end]."""
+    return jnp.linspace(0.0, 1.0, n, dtype=dtype) * scaler.path.u_end
+
+
 def _curve_targets(scaler: Scaler, u_next, u_last):
     """Braking targets of ``scaler.velocity_curve``: each grid segment [u_j, u_{j+1}] ahead of
     u_{k+1} and starting before u_last gives (position max(u_j, u_{k+1}), the segment's
     smaller end — at u_{k+1} the curve's value there —, active)."""
     c = scaler.velocity_curve
-    m = c.shape[-1]
-    ug = jnp.linspace(0.0, 1.0, m, dtype=c.dtype) * scaler.path.u_end
+    ug = _curve_grid(scaler, c.shape[-1], c.dtype)
     left = jnp.where(ug[:-1] < u_next, jnp.interp(u_next, ug, c), c[:-1])
     value = jnp.minimum(left, c[1:])
     active = (ug[1:] > u_next) & (ug[:-1] <= u_last)
