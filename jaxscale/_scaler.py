@@ -602,12 +602,20 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     # plans to reach at R⁺: the velocity bound there caps R⁺ too (measured on a random RP
     # spline: the minimum of a joint-velocity R⁺ lay inside the ramp, between the preview
     # points, and q̇ went 0.13 % over).
+    # The acceleration interval there (at the peak speed) bounds ü now as at the preview
+    # points below: S⁺ can fall within the ramp, before the first preview point at u + s₀
+    # (seed-11 case 8008: S⁺ of a torque-rate margin row fell 3.38 → 2.58 within 0.01 of u
+    # while s₀ ≈ 0.06; ü, braked with U⁻ ≈ −66, lagged, U⁻ turned positive and τ̇ went 14 % over).
     def speed_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        return _velocity_bound(scaler, d, du, _speed_terms(scaler, d))
+        st = _speed_terms(scaler, d)
+        iv = _acc_interval(scaler, d, v_peak, st)
+        return _velocity_bound(scaler, d, du, st), iv.hi, iv.empty, iv.joint_hi
 
     ramp_frac = jnp.arange(1, _RAMP_POINTS, dtype=u.dtype) / _RAMP_POINTS
-    w_ramp = jnp.min(jax.vmap(speed_at)(jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)))
+    u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
+    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(u_ramp)
+    w_ramp = jnp.min(w_ramp)
     rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
     rows = [_bounds.Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
@@ -664,6 +672,11 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     slack = safety * reach
     ok = ~s_empty & (scaler.jerk_margin >= 0)
     cap_hi = jnp.where(ok, s_hi_i + slack * -report.ramp_jerk.lo, jnp.inf)
+    # the points inside the ramp, reached no sooner than at the peak speed
+    r_slack = safety * (u_ramp - u_next) / jnp.maximum(v_peak, 1e-3)
+    r_ok = ~r_empty & (scaler.jerk_margin >= 0) & (s0 > 0)
+    cap_hi = jnp.concatenate([cap_hi, jnp.where(r_ok, r_hi + r_slack * -report.ramp_jerk.lo, jnp.inf)])
+    s_jhi = jnp.concatenate([s_jhi, r_jhi])
     cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
     i_hi, i_lo = jnp.argmin(cap_hi), jnp.argmax(cap_lo)
     ant_hi = jnp.maximum(cap_hi[i_hi], jnp.maximum(b.ddu_min, 0.0))
