@@ -1,7 +1,7 @@
 """Property-suite cases that once failed, re-run with the suite's own outside checks.
 
-Each case in ``data/property_cases_rp.json`` violated a limit in the GPU run that it names
-(code 09f0944); ``why`` says which mechanism it exercises. They run as one vmapped batch
+Each case in ``data/property_cases_rp.json`` violated a limit in the GPU run that its
+``source`` names; ``why`` says which mechanism it exercises. They run as one vmapped batch
 through ``benchmarks/property_suite.py``'s ``run_chunk`` (finite differences of the sampled
 q) and ``recheck`` (MuJoCo's C inverse dynamics for τ and τ̇), with the suite's scaler
 (look-ahead 16 and its 512-point velocity curve), and must now pass every check: no limit
@@ -40,7 +40,7 @@ def test_recorded_failures_now_pass_the_outside_checks():
     failed = {}
     for i, r in enumerate(records):
         vals, flags = ps.recheck(out, c, i, m, d, np.asarray(robot.coulomb), float(robot.eps), TOL)
-        assert r["flags_at_09f0944"], "a recorded case must have failed once"
+        assert r["flags_when_recorded"], "a recorded case must have failed once"
         if flags:
             failed[r["case"]] = (flags, {k: float(v) for k, v in vals.items()}, r["why"])
     assert not failed, failed
