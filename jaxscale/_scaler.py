@@ -325,8 +325,16 @@ def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p
     now = _bounds.intersect([r._replace(d=g) for r, g in zip(rows, gammas, strict=True)])
     ahead, _ = _jerk_rows_at(scaler, d_p, jnp.maximum(v_p, 0.0), st_p)
     pred = _bounds.intersect(ahead)
+    # ... and at the speed the ramp ends with, ü·|ü|/(2J) on from v_p with the jerk J now
+    # (seed-13 case 41927: a torque-rate row's U⁻ fell from −70 to −34 while ü fell from 3 to 0
+    # and u̇ rose from 0.51 to 0.65; planned with U⁻ now, u̇ overshot R⁺ by 4 %)
+    J0 = jnp.maximum(jnp.where(ddu > 0, -b.dddu_min, b.dddu_max), 1e-9)
+    h = jnp.minimum(jnp.abs(ddu) / J0, _ANTICIPATION_MAX)  # the ramp's duration
+    v_end = jnp.maximum(v_p + 0.5 * ddu * h, 0.0)
+    at_end, _ = _jerk_rows_at(scaler, d_p, v_end, st_p)
+    end = _bounds.intersect(at_end)
     lo, hi = b.dddu_min, b.dddu_max
-    for iv in (now, pred):
+    for iv in (now, pred, end):
         lo = jnp.where(iv.empty, lo, jnp.maximum(lo, iv.lo))
         hi = jnp.where(iv.empty, hi, jnp.minimum(hi, iv.hi))
     lo = jnp.where(ddu > 0, jnp.minimum(lo, 0.1 * b.dddu_min), b.dddu_min)
