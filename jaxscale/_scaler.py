@@ -311,8 +311,9 @@ def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p
 
     The jerk-level rows are affine in ü, so the jerk interval is a concave function of ü
     (a max of affine lower ends, a min of upper ones) and its smallest authority over the
-    ramp ü → 0 lies at one of its ends: now, or at ü = 0 — taken both at the current state
-    (offsets γ at ü = 0) and at the predicted one (speed v_p, closed form). Measured on
+    ramp ü → 0 lies at one of its ends: now, or at ü = 0 — taken at the current state
+    (offsets γ at ü = 0), at the predicted one (speed v_p, closed form) and at the speed the
+    ramp ends with (v_p + ü·h/2, h = |ü|/J with the jerk J now). Measured on
     random RP splines: a joint-jerk row's U⁻ shrank from −26 to −18 while ü fell from 1.1 to
     0.2; the velocity guard, planning with U⁻ now, ran q̇ 0.9 % over its limit. The ramp
     jerk keeps at least a tenth of the jerk bound, so that a closing row slows the ramp
