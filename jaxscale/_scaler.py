@@ -281,8 +281,7 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     # could follow, until U⁻ > 0 (a runaway); and S⁺ of a torque row fell with u̇ faster than
     # the jerk-limited ü, τ 2.4 % over. Only towards ü = 0: S⁺ is lowered while ü > 0 (S⁻
     # raised while ü < 0), never below 0 (above 0): no acceleration is forced.
-    J = jnp.where(ddu > 0, -report.ramp_jerk.lo, report.ramp_jerk.hi)
-    h = jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
+    h = _ramp_duration(ddu, report.ramp_jerk.lo, report.ramp_jerk.hi)
     # the ramp starts at the predicted state (speed u̇ + T·ü, where the rows of S± are taken)
     v0 = du + scaler.dt * ddu if scaler.predictive else du
     v_h = jnp.maximum(v0 + 0.5 * ddu * h, 0.0)
@@ -304,6 +303,12 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     binding = _tag(binding, 3, hi_new != b.ddu_max, k_hi, j_hi)
     empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
     return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new), binding=binding, empty=empty)
+
+
+def _ramp_duration(ddu, jerk_lo, jerk_hi):
+    """Duration of the ramp ü → 0 with the jerk (jerk_lo, jerk_hi), at most _ANTICIPATION_MAX."""
+    J = jnp.where(ddu > 0, -jerk_lo, jerk_hi)
+    return jnp.minimum(jnp.abs(ddu) / jnp.maximum(J, 1e-9), _ANTICIPATION_MAX)
 
 
 def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p, st_p) -> BoundsReport:
@@ -329,9 +334,7 @@ def _ramp_jerk(scaler: Scaler, report: BoundsReport, ddu, rows, gammas, d_p, v_p
     # ... and at the speed the ramp ends with, ü·|ü|/(2J) on from v_p with the jerk J now
     # (seed-13 case 41927: a torque-rate row's U⁻ fell from −70 to −34 while ü fell from 3 to 0
     # and u̇ rose from 0.51 to 0.65; planned with U⁻ now, u̇ overshot R⁺ by 4 %)
-    J0 = jnp.maximum(jnp.where(ddu > 0, -b.dddu_min, b.dddu_max), 1e-9)
-    h = jnp.minimum(jnp.abs(ddu) / J0, _ANTICIPATION_MAX)  # the ramp's duration
-    v_end = jnp.maximum(v_p + 0.5 * ddu * h, 0.0)
+    v_end = jnp.maximum(v_p + 0.5 * ddu * _ramp_duration(ddu, b.dddu_min, b.dddu_max), 0.0)
     at_end, _ = _jerk_rows_at(scaler, d_p, v_end, st_p)
     end = _bounds.intersect(at_end)
     lo, hi = b.dddu_min, b.dddu_max
@@ -680,13 +683,13 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     reach = (ui - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
     slack = safety * reach
     ok = ~s_empty & (scaler.jerk_margin >= 0)
-    cap_hi = jnp.where(ok, s_hi_i + slack * -report.ramp_jerk.lo, jnp.inf)
-    # the points inside the ramp, reached no sooner than at the peak speed
+    cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
+    # S⁺ also at the points inside the ramp, reached no sooner than at the peak speed
     r_slack = safety * (u_ramp - u_next) / jnp.maximum(v_peak, 1e-3)
     r_ok = ~r_empty & (scaler.jerk_margin >= 0) & (s0 > 0)
-    cap_hi = jnp.concatenate([cap_hi, jnp.where(r_ok, r_hi + r_slack * -report.ramp_jerk.lo, jnp.inf)])
+    hi_all, slack_all = jnp.concatenate([s_hi_i, r_hi]), jnp.concatenate([slack, r_slack])
+    cap_hi = jnp.where(jnp.concatenate([ok, r_ok]), hi_all + slack_all * -report.ramp_jerk.lo, jnp.inf)
     s_jhi = jnp.concatenate([s_jhi, r_jhi])
-    cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
     i_hi, i_lo = jnp.argmin(cap_hi), jnp.argmax(cap_lo)
     ant_hi = jnp.maximum(cap_hi[i_hi], jnp.maximum(b.ddu_min, 0.0))
     ant_lo = jnp.minimum(cap_lo[i_lo], jnp.minimum(b.ddu_max, 0.0))
