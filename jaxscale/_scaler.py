@@ -22,7 +22,7 @@ from jax import lax
 from . import _bounds, _loops
 from ._bounds import BoundsReport, JointLimits, PathLimits, ToolLimits
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
-from ._path import Path, path_derivatives
+from ._path import Path, PathDerivatives, path_derivatives
 from ._timelaw import TimeLaw, evaluate_time_law
 from ._validate import check_finite, check_scaler, check_time_law
 
@@ -202,6 +202,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
         # model-based torque-rate row at t_{k+1}; in controller mode only the kinematic one
         st_end = st if measurement is None else None
         jerk_end = _end_rows(scaler, d_vel, du_p, ddu, st_end, T)
+        jerk_end = jerk_end + _crossed_rows(scaler, d, d_vel, du, du_p, ddu, measurement is None, T)
     report = _bounds.estimate(vel, acc, jerk + jerk_end)
     report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report, d_vel, st)
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
@@ -225,6 +226,35 @@ def _end_rows(scaler: Scaler, d, v, ddu, st, T):
     rows, betas = _jerk_rows_at(scaler, d, v, st)
     a = ddu[..., None]
     return [r._replace(c=r.c + T * bt, d=r.d + bt * a) for r, bt in zip(rows[1:], betas[1:], strict=True)]
+
+
+def _with_f3_of(d: PathDerivatives, other: PathDerivatives) -> PathDerivatives:
+    """d with the third derivative (f''', and the tool's g3) of ``other``."""
+    tool = d.tool if d.tool is None else d.tool._replace(g3=other.tool.g3)
+    return d._replace(f3=other.f3, tool=tool)
+
+
+def _crossed_rows(scaler: Scaler, d, d_p, du, du_p, ddu, model: bool, T):
+    """Jerk-level rows at each end of the period with the other end's f''' (and g3).
+
+    A C² path's f''' may jump inside the period (a cubic spline's knot): the joint jerk
+    f'·u⃛ + 3f''u̇ü + f'''u̇³ and the torque rate then follow one expression before the jump
+    and another after it, and the rows at t_k (this end's f''') and at t_{k+1} (that end's)
+    check each expression at one end only. Measured on a random RP spline (seed-16 case
+    24521 of the property suite): in the period holding the knot, q⃛ ran from 158.6 down to
+    149.4 for a limit of 149.4, while both end rows held. Each expression is linear in t to
+    O(T²) over the period, so checking both at both ends bounds it throughout. Off the jumps
+    the other end's f''' differs by O(u̇T·f⁗): the rows nearly repeat the end rows. The
+    torque-rate rows (model-based mode only, as ``_end_rows``) need the speed terms'
+    u-derivatives with the swapped f''' (one more jvp at each end).
+    """
+    d_back, d_fwd = _with_f3_of(d, d_p), _with_f3_of(d_p, d)
+    st_back = _speed_terms(scaler, d_back) if model else None
+    st_fwd = _speed_terms(scaler, d_fwd) if model else None
+    rows, betas = _jerk_rows_at(scaler, d_back, du, st_back)
+    a = ddu[..., None]
+    start = [r._replace(d=r.d + bt * a) for r, bt in zip(rows[1:], betas[1:], strict=True)]
+    return start + _end_rows(scaler, d_fwd, du_p, ddu, st_fwd, T)
 
 
 def _margin_rows(rows, betas, gammas, k):
