@@ -213,7 +213,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
 
 
 _ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
-_RAMP_POINTS = 4  # the look-ahead's velocity bound is also read at 3 points inside the ramp ü → 0
+_RAMP_POINTS = 4  # the look-ahead reads the ramp ü → 0 at 4 points: 3 inside it (velocity, S⁺, jerk), its end (jerk)
 
 
 def _end_rows(scaler: Scaler, d, v, ddu, st, T):
@@ -611,16 +611,58 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     du, ddu = lax.stop_gradient(du), lax.stop_gradient(ddu)
     u_end = jnp.asarray(scaler.path.u_end, u.dtype)
     tiny = jnp.asarray(1e-6, u.dtype)
-    J_now = jnp.maximum(scaler.lookahead_safety * -report.ramp_jerk.lo, tiny)
-    t0 = jnp.maximum(ddu, 0.0) / J_now
-    s0 = jnp.maximum(du, 0.0) * t0 + 0.5 * jnp.maximum(ddu, 0.0) * t0 * t0
+    a_pos, v0 = jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0)
+
+    def ramp(jerk_lo):  # the ramp ü → 0: jerk (times the safety), duration, distance, peak speed
+        J = jnp.maximum(scaler.lookahead_safety * -jerk_lo, tiny)
+        t = a_pos / J
+        return J, t, v0 * t + 0.5 * a_pos * t * t, v0 + 0.5 * a_pos * t
+
+    J_now, t0, s0, v_peak = ramp(report.ramp_jerk.lo)
+    # R⁺ bounds u̇_{k+1}, the speed at u_{k+1}: distances are measured from there (predictive)
+    u_next = u + scaler.dt * du + 0.5 * scaler.dt**2 * ddu if scaler.predictive else u
+
+    # The ramp ü → 0 itself crosses [u_{k+1}, u + s₀] at speeds up to the peak the guard
+    # plans to reach at R⁺: the velocity bound there caps R⁺ too (measured on a random RP
+    # spline: the minimum of a joint-velocity R⁺ lay inside the ramp, between the preview
+    # points, and q̇ went 0.13 % over).
+    # The acceleration interval there (at the peak speed) bounds ü now as at the preview
+    # points below: S⁺ can fall within the ramp, before the first preview point at u + s₀
+    # (seed-11 case 8008: S⁺ of a torque-rate margin row fell 3.38 → 2.58 within 0.01 of u
+    # while s₀ ≈ 0.06; ü, braked with U⁻ ≈ −66, lagged, U⁻ turned positive and τ̇ went 14 % over).
+    # And the jerk the ramp can count on: the jerk interval at each point, at the ü and speed
+    # the ramp has there, and at its end (ü = 0, the peak speed). Along the ramp u̇ rises
+    # while ü falls, so the least authority can lie inside it, and past a spline knot the
+    # rows change (f''' jumps). Measured on random RP splines (seed 16): a torque-rate row's
+    # U⁻ went −78 → −73 → −99 over a ramp from ü = 5.9, and in another case fell from −68
+    # to −46 at a knot the ramp crossed; planned with the jerk now, q̇ went 0.18 % and 0.62 %
+    # over. The ramp is then planned with the least of them (``ramp_jerk``, also the
+    # filter's velocity guard's), and its length and the preview points follow.
+    def speed_at(ui_, v_, a_):
+        d = path_derivatives(scaler.path, ui_)
+        st = _speed_terms(scaler, d)
+        iv = _acc_interval(scaler, d, v_peak, st)
+        rows, betas = _jerk_rows_at(scaler, d, v_, st)
+        jerk = _bounds.intersect([r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)])
+        return _velocity_bound(scaler, d, du, st), iv.hi, iv.empty, iv.joint_hi, jerk.lo, jerk.empty
+
+    ramp_frac = jnp.arange(1, _RAMP_POINTS + 1, dtype=u.dtype) / _RAMP_POINTS  # the last: the ramp's end
+    u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
+    a_ramp = a_pos * (1.0 - ramp_frac)
+    v_ramp = v0 + a_pos * t0 * (ramp_frac - 0.5 * ramp_frac**2)
+    w_ramp, r_hi, r_empty, r_jhi, r_jlo, r_jempty = jax.vmap(speed_at)(u_ramp, v_ramp, a_ramp)
+    w_ramp, r_hi, r_empty, r_jhi, u_ramp = (x[:-1] for x in (w_ramp, r_hi, r_empty, r_jhi, u_ramp))
+    w_ramp = jnp.min(w_ramp)
+    rj = report.ramp_jerk
+    inside = jnp.max(jnp.where(r_jempty, -jnp.inf, r_jlo))
+    ramp_lo = jnp.where(ddu > 0, jnp.minimum(jnp.maximum(rj.lo, inside), 0.1 * b.dddu_min), rj.lo)
+    report = report._replace(ramp_jerk=rj._replace(lo=ramp_lo))
+    J_now, t0, s0, v_peak = ramp(ramp_lo)
+
     frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2  # dense near u: a falling bound
     delta = s0 + jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
     ui = jnp.minimum(u + delta, u_end)
-    # R⁺ bounds u̇_{k+1}, the speed at u_{k+1}: distances are measured from there (predictive)
-    u_next = u + scaler.dt * du + 0.5 * scaler.dt**2 * ddu if scaler.predictive else u
     delta = jnp.maximum(ui - u_next - s0, 0.0)
-    v_peak = jnp.maximum(du, 0.0) + 0.5 * jnp.maximum(ddu, 0.0) * t0  # speed once ü ramped to 0
 
     def bounds_at(ui_):
         d = path_derivatives(scaler.path, ui_)
@@ -640,24 +682,6 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
 
     w, s_lo, arrays, betas, (peak_hi, peak_joint), (s_hi_i, s_empty, s_jlo, s_jhi) = jax.vmap(bounds_at)(ui)
 
-    # The ramp ü → 0 itself crosses [u_{k+1}, u + s₀] at speeds up to the peak the guard
-    # plans to reach at R⁺: the velocity bound there caps R⁺ too (measured on a random RP
-    # spline: the minimum of a joint-velocity R⁺ lay inside the ramp, between the preview
-    # points, and q̇ went 0.13 % over).
-    # The acceleration interval there (at the peak speed) bounds ü now as at the preview
-    # points below: S⁺ can fall within the ramp, before the first preview point at u + s₀
-    # (seed-11 case 8008: S⁺ of a torque-rate margin row fell 3.38 → 2.58 within 0.01 of u
-    # while s₀ ≈ 0.06; ü, braked with U⁻ ≈ −66, lagged, U⁻ turned positive and τ̇ went 14 % over).
-    def speed_at(ui_):
-        d = path_derivatives(scaler.path, ui_)
-        st = _speed_terms(scaler, d)
-        iv = _acc_interval(scaler, d, v_peak, st)
-        return _velocity_bound(scaler, d, du, st), iv.hi, iv.empty, iv.joint_hi
-
-    ramp_frac = jnp.arange(1, _RAMP_POINTS, dtype=u.dtype) / _RAMP_POINTS
-    u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
-    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(u_ramp)
-    w_ramp = jnp.min(w_ramp)
     rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
     rows = [_bounds.Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
