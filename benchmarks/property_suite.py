@@ -21,7 +21,10 @@ Re-checked outside jaxscale's own numbers:
   jaxscale's own τ and τ̇ use the largest fraction of their limits (τ/τ⁺ for τ ≥ 0, τ/τ⁻
   below), and τ̇ by central differences of the C torque around the latter.
 Counted per case: violation beyond ``--tol`` (fraction of the limit's range) of each limit,
-NaN anywhere, not finished within the horizon, an empty bound interval.
+NaN anywhere, not finished within the horizon, an empty bound interval. ``failed``: any of
+them; ``violated``: any but an empty interval (a limit beyond the tolerance, NaN or not
+finished: the issue's three counts; an empty interval the scaler reports and rides out
+without an excess is diagnosed infeasibility, counted apart).
 """
 
 from __future__ import annotations
@@ -198,6 +201,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     worst = {k: 0.0 for k in KEYS}
     worst_case: dict[str, dict] = {}  # the case of each worst excess, kept beyond MAX_RECORDS
     failed = 0
+    violated = 0  # the issue's count: a limit beyond the tolerance, NaN, or not finished (no empty-only)
     T = []
     failures: list[dict] = []
 
@@ -222,6 +226,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
             for k in ("nan", "unfinished", "empty"):
                 counts[k] += int(out[k][i])
             failed += int(bool(flags))
+            violated += int(any(f != "empty" for f in flags))
             if flags and len(failures) < MAX_RECORDS:
                 failures.append(record(i, c, flags, vals, done))
         T.extend(out["T"][:b].tolist())
@@ -229,7 +234,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         rate_ = done / (time.perf_counter() - t0)
         log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
         res = {"robot": name, "cases": done, "steps": STEPS[name], "seed": seed, "tol": tol, "curve": curve,
-               "failed": failed, "counts": dict(counts), "worst": dict(worst),
+               "failed": failed, "violated": violated, "counts": dict(counts), "worst": dict(worst),
                "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0, "chunk": chunk,
                "failures": failures, "worst_cases": worst_case}
         if on_chunk is not None:
@@ -250,7 +255,8 @@ def replay(name: str, record: dict, n_steps: int | None = None, curve: int = CUR
 
 def row(r: dict) -> str:
     c, w = r["counts"], r["worst"]
-    return (f"| {r['robot']} | {r['cases']} | {r['failed']} | {c['qd']} | {c['qdd']} | {c['qddd']} | {c['tau']} "
+    return (f"| {r['robot']} | {r['cases']} | {r['failed']} | {r.get('violated', '—')} "
+            f"| {c['qd']} | {c['qdd']} | {c['qddd']} | {c['tau']} "
             f"| {c['taud']} | "
             f"{c['nan']} | {c['unfinished']} | {c['empty']} | "
             + " ".join(f"{w[k]:.1e}" for k in ("qd", "qdd", "qddd", "tau", "taud"))
@@ -270,8 +276,8 @@ def main() -> None:
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
     a = ap.parse_args()
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
-    header = ("| robot | cases | failed | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval "
-              "| worst (q̇ q̈ q⃛ τ τ̇) | median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    header = ("| robot | cases | failed | violated | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval "
+              "| worst (q̇ q̈ q⃛ τ τ̇) | median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     if len(a.chunk) not in (1, len(a.robots)):
         raise SystemExit(f"--chunk: give one value or one per robot ({len(a.robots)}), got {len(a.chunk)}")
     chunks = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk
