@@ -212,6 +212,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     return report, d, extra
 
 
+_CREEP = 1e-3  # u/s: the feasibility bound R̃⁺ is not lowered below this where the rows admit ü = 0
 _ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
 _RAMP_POINTS = 4  # the look-ahead reads the ramp ü → 0 at 4 points: 3 inside it (velocity, S⁺, jerk), its end (jerk)
 
@@ -460,6 +461,16 @@ def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40, st=None):
 
     lo, _ = _loops.rounds(iters, body, (zero, v_max), unroll=4)
     v = jnp.where(ok(v_max), v_max, lo)
+    # A near-stop point of the path (f' → 0 for every joint at one u): m grows like 1/|f'|
+    # (the torque rows allow any ü when M f' → 0) while the torque-rate margin rows at speed
+    # v allow ü only up to ~lim/((a1' + 2b)v), so the margin drives R̃⁺ to 0 at the point
+    # and u stalls there (seed-16 cases 49822, 27188 of the property suite: u̇ = 0 for the
+    # last 4.8 s, 4e-5 short of the point). The margin is then waived down to a creep speed,
+    # where the rows themselves still admit ü = 0 (a nonempty interval holding 0).
+    v_c = jnp.minimum(v_max, _CREEP)
+    iv_c = _acc_interval(scaler, d, v_c, st)
+    creep = (iv_c.lo <= 0.0) & (iv_c.hi >= 0.0) & ~iv_c.empty
+    v = jnp.where(creep, jnp.maximum(v, v_c), v)
     return jnp.where(scaler.feasibility_margin < 0, v_max, v)
 
 
