@@ -218,7 +218,7 @@ _RAMP_POINTS = 4  # the look-ahead reads the ramp ü → 0 at 4 points: 3 inside
 
 
 def _end_rows(scaler: Scaler, d, v, ddu, st, T):
-    """Jerk-level rows at the end of the period, t_{k+1}, where ü_{k+1} = ü + T·u⃛.
+    """Jerk-level rows at the end of the period, t_{k+1}, where ü_{k+1} = ü + T·u⃛ (T = 0: at t_k).
 
     The jerk u⃛ is held over the period while u, u̇, ü move; the joint jerk and the torque
     rate at its end differ from their values at t_k by O(T·u⃛), and by a jump where f'''
@@ -252,10 +252,8 @@ def _crossed_rows(scaler: Scaler, d, d_p, du, du_p, ddu, model: bool, T):
     d_back, d_fwd = _with_f3_of(d, d_p), _with_f3_of(d_p, d)
     st_back = _speed_terms(scaler, d_back) if model else None
     st_fwd = _speed_terms(scaler, d_fwd) if model else None
-    rows, betas = _jerk_rows_at(scaler, d_back, du, st_back)
-    a = ddu[..., None]
-    start = [r._replace(d=r.d + bt * a) for r, bt in zip(rows[1:], betas[1:], strict=True)]
-    return start + _end_rows(scaler, d_fwd, du_p, ddu, st_fwd, T)
+    # at t_k: the end rows of a period of length 0 (the state (u̇, ü) itself)
+    return _end_rows(scaler, d_back, du, ddu, st_back, 0.0) + _end_rows(scaler, d_fwd, du_p, ddu, st_fwd, T)
 
 
 def _margin_rows(rows, betas, gammas, k):
@@ -649,23 +647,31 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     # to −46 at a knot the ramp crossed; planned with the jerk now, q̇ went 0.18 % and 0.62 %
     # over. The ramp is then planned with the least of them (``ramp_jerk``, also the
     # filter's velocity guard's), and its length and the preview points follow.
-    def speed_at(ui_, v_, a_):
+    def terms_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        st = _speed_terms(scaler, d)
-        iv = _acc_interval(scaler, d, v_peak, st)
+        return d, _speed_terms(scaler, d)
+
+    def jerk_at(d, st, v_, a_):
         rows, betas = _jerk_rows_at(scaler, d, v_, st)
-        jerk = _bounds.intersect([r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)])
-        return _velocity_bound(scaler, d, du, st), iv.hi, iv.empty, iv.joint_hi, jerk.lo, jerk.empty
+        return _bounds.intersect([r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)])
+
+    def speed_at(d, st):
+        iv = _acc_interval(scaler, d, v_peak, st)
+        return _velocity_bound(scaler, d, du, st), iv.hi, iv.empty, iv.joint_hi
 
     ramp_frac = jnp.arange(1, _RAMP_POINTS + 1, dtype=u.dtype) / _RAMP_POINTS  # the last: the ramp's end
     u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
     a_ramp = a_pos * (1.0 - ramp_frac)
     v_ramp = v0 + a_pos * t0 * (ramp_frac - 0.5 * ramp_frac**2)
-    w_ramp, r_hi, r_empty, r_jhi, r_jlo, r_jempty = jax.vmap(speed_at)(u_ramp, v_ramp, a_ramp)
-    w_ramp, r_hi, r_empty, r_jhi, u_ramp = (x[:-1] for x in (w_ramp, r_hi, r_empty, r_jhi, u_ramp))
+    d_ramp, st_ramp = jax.vmap(terms_at)(u_ramp)
+    r_jerk = jax.vmap(jerk_at)(d_ramp, st_ramp, v_ramp, a_ramp)
+    # velocity and S⁺ at the 3 points inside the ramp; at its end the jerk only
+    inner = lambda x: x[:-1]  # noqa: E731
+    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(jax.tree.map(inner, d_ramp), jax.tree.map(inner, st_ramp))
+    u_ramp = inner(u_ramp)
     w_ramp = jnp.min(w_ramp)
     rj = report.ramp_jerk
-    inside = jnp.max(jnp.where(r_jempty, -jnp.inf, r_jlo))
+    inside = jnp.max(jnp.where(r_jerk.empty, -jnp.inf, r_jerk.lo))
     ramp_lo = jnp.where(ddu > 0, jnp.minimum(jnp.maximum(rj.lo, inside), 0.1 * b.dddu_min), rj.lo)
     report = report._replace(ramp_jerk=rj._replace(lo=ramp_lo))
     J_now, t0, s0, v_peak = ramp(ramp_lo)
