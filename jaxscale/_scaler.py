@@ -752,6 +752,12 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     # spline knot): measured on random RP splines, a joint-jerk row's U⁺ fell from +29 to
     # −12 at a knot while ü sat at −3.9 near S⁻, and q⃛ went 3.8 % over.
     reach = (ui - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
+    # The bound at a point may hold from just past the point before it on (a spline knot
+    # between two points: the margin rows jump with f'''), so each point's interval is widened
+    # by the ramp jerk over the time to reach the point before it (seed-16 case 41162: a knot
+    # 0.0056–0.0127 ahead, between points 2 and 3, raised S⁻ from −2.2 to −1.0; seen by point
+    # 2 only 7 periods before the knot, ü could not be raised in time, q⃛ 1.2 % over).
+    reach = jnp.concatenate([reach[:1], jnp.maximum(reach[:-1], 0.0)])
     slack = safety * reach
     ok = ~s_empty & (scaler.jerk_margin >= 0)
     cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
