@@ -192,6 +192,11 @@ class Robot:
         b = tau1 - g0 - self.model.dof_damping * f1 - self.coulomb * jnp.tanh(f1 / self.eps)
         return SpeedTerms(a1, g0, b)
 
+    def mass_times(self, q, x) -> Array:
+        """M(q)·x: the joint-space inertia times x (ID is affine in q̈; one linearised pass)."""
+        zero = jnp.zeros_like(q)
+        return jax.jvp(lambda a: self.inverse_dynamics(q, zero, a), (zero,), (x,))[1]
+
     def speed_terms(self, d, rate: bool = False) -> SpeedTerms:
         """Coefficients of τ(u̇, ü) on the path at d: two MJX evaluations, then any u̇ is cheap.
 

@@ -202,7 +202,8 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
         # model-based torque-rate row at t_{k+1}; in controller mode only the kinematic one
         st_end = st if measurement is None else None
         jerk_end = _end_rows(scaler, d_vel, du_p, ddu, st_end, T)
-        jerk_end = jerk_end + _crossed_rows(scaler, d, d_vel, du, du_p, ddu, measurement is None, T)
+        terms = (extra, st) if measurement is None else None
+        jerk_end = jerk_end + _crossed_rows(scaler, d, d_vel, du, du_p, ddu, terms, T)
     report = _bounds.estimate(vel, acc, jerk + jerk_end)
     report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report, d_vel, st)
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
@@ -235,7 +236,7 @@ def _with_f3_of(d: PathDerivatives, other: PathDerivatives) -> PathDerivatives:
     return d._replace(f3=other.f3, tool=tool)
 
 
-def _crossed_rows(scaler: Scaler, d, d_p, du, du_p, ddu, model: bool, T):
+def _crossed_rows(scaler: Scaler, d, d_p, du, du_p, ddu, terms, T):
     """Jerk-level rows at each end of the period with the other end's f''' (and g3).
 
     A C² path's f''' may jump inside the period (a cubic spline's knot): the joint jerk
@@ -245,15 +246,28 @@ def _crossed_rows(scaler: Scaler, d, d_p, du, du_p, ddu, model: bool, T):
     24521 of the property suite): in the period holding the knot, q⃛ ran from 158.6 down to
     149.4 for a limit of 149.4, while both end rows held. Each expression is linear in t to
     O(T²) over the period, so checking both at both ends bounds it throughout. Off the jumps
-    the other end's f''' differs by O(u̇T·f⁗): the rows nearly repeat the end rows. The
-    torque-rate rows (model-based mode only, as ``_end_rows``) need the speed terms'
-    u-derivatives with the swapped f''' (one more jvp at each end).
+    the other end's f''' differs by O(u̇T·f⁗): the rows nearly repeat the end rows.
+
+    The torque-rate rows (model-based mode only, ``terms`` = (torque terms at t_k, speed
+    terms at t_{k+1}), as ``_end_rows``): f''' enters τ̇ only through M(q)·f'''·u̇³ (in b2 at
+    t_k, in the speed terms' db at t_{k+1}), so each end's row is its own row plus
+    M(q)·Δf'''·u̇³ — one product M(q)·x per end, both in one batched pass.
     """
     d_back, d_fwd = _with_f3_of(d, d_p), _with_f3_of(d_p, d)
-    st_back = _speed_terms(scaler, d_back) if model else None
-    st_fwd = _speed_terms(scaler, d_fwd) if model else None
     # at t_k: the end rows of a period of length 0 (the state (u̇, ü) itself)
-    return _end_rows(scaler, d_back, du, ddu, st_back, 0.0) + _end_rows(scaler, d_fwd, du_p, ddu, st_fwd, T)
+    rows = (_end_rows(scaler, d_back, du, ddu, None, 0.0)
+            + _end_rows(scaler, d_fwd, du_p, ddu, None, T))
+    taud = scaler.limits.taud
+    if terms is None or terms[1] is None or terms[1].db is None or taud is None:
+        return rows
+    tt, st = terms
+    delta = d_p.f3 - d.f3
+    x = jnp.stack([delta, -delta])
+    m_x = jax.vmap(scaler.robot.mass_times)(jnp.stack([d.f, d_p.f]), x)
+    v3 = du[..., None] ** 3
+    back = _bounds.Rows(_bounds.Kind.TORQUE_RATE, tt.a1, tt.b2 + m_x[0] * v3, taud.lo, taud.hi)
+    fwd = _end_rows(scaler, d_fwd, du_p, ddu, st._replace(db=st.db + m_x[1]), T)[-1]
+    return rows + [back, fwd]
 
 
 def _margin_rows(rows, betas, gammas, k):

@@ -175,3 +175,36 @@ def test_rate_at_speed_equals_the_jvp_torque_rate():
         b2, closed = both(jnp.asarray(v), jnp.asarray(a))
         np.testing.assert_allclose(closed, b2, rtol=1e-10, atol=1e-10)
         assert float(jnp.max(jnp.abs(b2))) > 1.0  # a non-trivial rate
+
+
+def test_mass_times_is_the_c_api_inertia_and_carries_the_f3_of_the_rate_terms():
+    """Robot.mass_times against mj_fullM, and the identity the crossed torque-rate rows use:
+    f''' enters τ̇ only through M(q)·f'''·u̇³ (speed terms' db and b2 of (31))."""
+    robot = js.load_robot("rp")
+    m = js.mj_model("rp")
+    dat = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    path = js.spline_path(np.cumsum(rng.normal(scale=0.3, size=(6, 2)), axis=0))
+    d = js.path_derivatives(path, jnp.asarray(0.37))
+    f3_other = jnp.asarray(rng.normal(scale=30.0, size=2))
+    d_other = d._replace(f3=f3_other)
+
+    @jax.jit
+    def parts(x, v, a):
+        st, st_o = robot.speed_terms(d, rate=True), robot.speed_terms(d_other, rate=True)
+        return (robot.mass_times(d.f, x), st.db, st_o.db, st.da1, st_o.da1, st.dg0, st_o.dg0,
+                robot.terms(d, v, a).b2, robot.terms(d_other, v, a).b2)
+
+    x = jnp.asarray(rng.normal(size=2))
+    mx, db, db_o, da1, da1_o, dg0, dg0_o, b2, b2_o = parts(x, jnp.asarray(0.8), jnp.asarray(-1.5))
+    dat.qpos[:] = np.asarray(d.f)
+    mujoco.mj_forward(m, dat)
+    full = np.zeros((2, 2))
+    mujoco.mj_fullM(m, dat, full)
+    np.testing.assert_allclose(np.asarray(mx), full @ np.asarray(x), rtol=1e-10, atol=1e-12)
+    delta = np.asarray(f3_other - d.f3)
+    assert np.max(np.abs(full @ delta)) > 1.0  # a non-trivial change
+    np.testing.assert_allclose(np.asarray(db_o), np.asarray(db) + full @ delta, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(da1_o), np.asarray(da1), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(dg0_o), np.asarray(dg0), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(b2_o), np.asarray(b2) + full @ delta * 0.8**3, rtol=1e-10, atol=1e-10)
