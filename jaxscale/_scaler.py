@@ -178,13 +178,22 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
         T = scaler.dt
         d_vel = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
         du_p = du + T * ddu
-        vel, acc, _, pred = _levels(scaler, d_vel, du_p, ddu, measurement, rate=False)
+        st = _speed_terms(scaler, d_vel)
+
+        def pred_levels(v):
+            if measurement is None:  # model-based: τ at speed v in closed form from the speed terms
+                _, vel_v, acc_v, _ = _kinematic_levels(scaler, d_vel, v, ddu)
+                return vel_v, acc_v + _torque_rows(scaler, d_vel, v, st), None
+            vel_v, acc_v, _, pred_v = _levels(scaler, d_vel, v, ddu, measurement, rate=False)
+            return vel_v, acc_v, pred_v
+
+        vel, acc, pred = pred_levels(du_p)
 
         # u̇_{k+1} = u̇ + T·ü + T/2·(ü_{k+1} − ü) depends on ü_{k+1}, the variable these rows
         # bound: linearise each row's d in it (∂d/∂u̇ by one jvp), so the rows are exact to
         # first order even when the jerk is large (as with torque-only limits).
         def acc_d(v):
-            _, acc_v, _, pred_v = _levels(scaler, d_vel, v, ddu, measurement, rate=False)
+            _, acc_v, pred_v = pred_levels(v)
             return [r.d for r in acc_v], (pred_v.a2 if discrete else None)
 
         _, (dd, da2) = jax.jvp(acc_d, (du_p,), (jnp.ones_like(du_p),))
@@ -196,7 +205,8 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
             c = pred.a1 + h * da2
             d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
             jerk = jerk + [_bounds.Rows(_bounds.Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]
-    st = _speed_terms(scaler, d_vel)
+    else:
+        st = _speed_terms(scaler, d_vel)
     jerk_end = []
     if scaler.predictive:
         # model-based torque-rate row at t_{k+1}; in controller mode only the kinematic one
@@ -436,14 +446,20 @@ def _authority_rows(scaler: Scaler, d, v, st):
     return [r._replace(lo=jnp.where(off, -jnp.inf, r.lo), hi=jnp.where(off, jnp.inf, r.hi)) for r in margin]
 
 
+def _torque_rows(scaler: Scaler, d, v, st) -> list:
+    """Model-based torque rows at speed v, τ = a1·ü + a2(v), in closed form from the speed
+    terms (the a1, a2 of (22) that :meth:`Robot.terms` gives by two MJX evaluations)."""
+    tau = scaler.limits.tau
+    if st is None or tau is None:
+        return []
+    return [_bounds.Rows(_bounds.Kind.TORQUE, st.a1, scaler.robot.torque_at_speed(st, d, v), tau.lo, tau.hi)]
+
+
 def _acc_interval(scaler: Scaler, d, v, st):
     """Acceleration interval along the path at speed v (model-based), for the feasibility test:
     joint acceleration, path and torque rows, and the jerk-margin rows."""
     _, _, acc, _ = _kinematic_levels(scaler, d, v, jnp.zeros_like(v))
-    if st is not None and scaler.limits.tau is not None:
-        tau = scaler.limits.tau
-        acc = acc + [_bounds.Rows(_bounds.Kind.TORQUE, st.a1, scaler.robot.torque_at_speed(st, d, v), tau.lo, tau.hi)]
-    return _bounds.intersect(acc + _authority_rows(scaler, d, v, st))
+    return _bounds.intersect(acc + _torque_rows(scaler, d, v, st) + _authority_rows(scaler, d, v, st))
 
 
 def _speed_terms(scaler: Scaler, d):
