@@ -23,6 +23,7 @@ from . import _bounds, _loops
 from ._bounds import BoundsReport, JointLimits, PathLimits, ToolLimits
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
 from ._path import Path, PathDerivatives, path_derivatives
+from ._robot import TorqueTerms
 from ._timelaw import TimeLaw, evaluate_time_law
 from ._validate import check_finite, check_scaler, check_time_law
 
@@ -146,6 +147,24 @@ def _kinematic_levels(scaler: Scaler, d, du, ddu):
     return limits, vel, acc, jerk
 
 
+def _model_levels(scaler: Scaler, d, du, ddu, st):
+    """:func:`_levels` in model-based mode, from the speed terms at d: τ = a1·ü + a2(u̇) and
+    τ̇ = a1·u⃛ + β(u̇)·ü + γ(u̇) in closed form (:meth:`Robot.torque_at_speed`,
+    :meth:`Robot.rate_at_speed`), the a1, a2, b2 of (22)–(31) without an MJX evaluation."""
+    _, vel, acc, jerk = _kinematic_levels(scaler, d, du, ddu)
+    if st is None:
+        return vel, acc, jerk, None
+    robot, taud = scaler.robot, scaler.limits.taud
+    a2 = robot.torque_at_speed(st, d, du)
+    acc = acc + _torque_rows(scaler, d, du, st)
+    b2 = jnp.zeros_like(a2)
+    if st.da1 is not None:
+        beta, gamma = robot.rate_at_speed(st, d, du)
+        b2 = beta * ddu[..., None] + gamma
+        jerk = jerk + [_bounds.Rows(_bounds.Kind.TORQUE_RATE, st.a1, b2, taud.lo, taud.hi)]
+    return vel, acc, jerk, TorqueTerms(st.a1, a2, b2)
+
+
 def _levels(scaler: Scaler, d, du, ddu, measurement, rate: bool = True):
     """Rows of the three levels at path derivatives d and state (u̇, ü).
 
@@ -172,13 +191,25 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     discrete = (scaler.predictive and measurement is not None and measurement.tau_prev is not None
                 and scaler.robot is not None and scaler.limits.taud is not None)
     d = path_derivatives(scaler.path, u)
-    vel, acc, jerk, extra = _levels(scaler, d, du, ddu, measurement, rate=not discrete)
     d_vel = d  # path derivatives where the velocity and acceleration rows are taken
     if scaler.predictive:
         T = scaler.dt
         d_vel = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
         du_p = du + T * ddu
-        st = _speed_terms(scaler, d_vel)
+    if measurement is None and scaler.predictive:
+        # model-based: the speed terms at t_k and t_{k+1} in one batched evaluation; every row
+        # at t_k (τ, τ̇ and their ü-slopes for the jerk margin) follows in closed form
+        st_k, st = _speed_terms_pair(scaler, d, d_vel)
+    else:
+        st = st_k = _speed_terms(scaler, d_vel)
+
+    def levels_k(a):  # the rows at t_k as functions of ü
+        if measurement is None:
+            return _model_levels(scaler, d, du, a, st_k)
+        return _levels(scaler, d, du, a, measurement, rate=not discrete)
+
+    vel, acc, jerk, extra = levels_k(ddu)
+    if scaler.predictive:
 
         def pred_levels(v):
             if measurement is None:  # model-based: τ at speed v in closed form from the speed terms
@@ -205,8 +236,6 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
             c = pred.a1 + h * da2
             d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
             jerk = jerk + [_bounds.Rows(_bounds.Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]
-    else:
-        st = _speed_terms(scaler, d_vel)
     jerk_end = []
     if scaler.predictive:
         # model-based torque-rate row at t_{k+1}; in controller mode only the kinematic one
@@ -215,7 +244,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
         terms = (extra, st) if measurement is None else None
         jerk_end = jerk_end + _crossed_rows(scaler, d, d_vel, du, du_p, ddu, terms, T)
     report = _bounds.estimate(vel, acc, jerk + jerk_end)
-    report = _jerk_authority(scaler, d, du, ddu, measurement, discrete, jerk, report, d_vel, st)
+    report = _jerk_authority(scaler, levels_k, du, ddu, discrete, jerk, report, d_vel, st)
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
@@ -293,7 +322,7 @@ def _margin_rows(rows, betas, gammas, k):
     return out
 
 
-def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, report, d_p, st_p):
+def _jerk_authority(scaler: Scaler, levels_k, du, ddu, discrete, jerk, report, d_p, st_p):
     """Acceleration bounds that keep jerk authority of both signs (thesis ch. 2 thresholds).
 
     Each jerk-level row reads lo ≤ c·u⃛ + β·ü + γ ≤ hi: its offset is affine in ü (kinematic
@@ -308,7 +337,7 @@ def _jerk_authority(scaler: Scaler, d, du, ddu, measurement, discrete, jerk, rep
     feasibility bound R̃⁺, so that the speed is lowered before they close.
     """
     def jerk_d(a):
-        _, _, rows, _ = _levels(scaler, d, du, a, measurement, rate=not discrete)
+        _, _, rows, _ = levels_k(a)
         return [r.d for r in rows]
 
     # In controller mode the discrete torque-rate row, (a1·ü + a2 − τ_{k−1})/T, is left out:
@@ -462,10 +491,23 @@ def _acc_interval(scaler: Scaler, d, v, st):
     return _bounds.intersect(acc + _torque_rows(scaler, d, v, st) + _authority_rows(scaler, d, v, st))
 
 
-def _speed_terms(scaler: Scaler, d):
+def _speed_terms_pair(scaler: Scaler, d0, d1):
+    """The speed terms at d0 and at d1, in one batched evaluation (one copy in the program)."""
+    if not _has_speed_terms(scaler):
+        return None, None
+    both = jax.tree.map(lambda a, b: jnp.stack([a, b]), d0, d1)
+    st = jax.vmap(lambda x: _speed_terms(scaler, x))(both)
+    return jax.tree.map(lambda x: x[0], st), jax.tree.map(lambda x: x[1], st)
+
+
+def _has_speed_terms(scaler: Scaler) -> bool:
     lim = scaler.limits
-    if scaler.robot is not None and (lim.tau is not None or lim.taud is not None):
-        return scaler.robot.speed_terms(d, rate=lim.taud is not None)
+    return scaler.robot is not None and (lim.tau is not None or lim.taud is not None)
+
+
+def _speed_terms(scaler: Scaler, d):
+    if _has_speed_terms(scaler):
+        return scaler.robot.speed_terms(d, rate=scaler.limits.taud is not None)
     return None
 
 
