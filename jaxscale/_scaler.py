@@ -294,19 +294,17 @@ def _crossed_rows(scaler: Scaler, d, d_p, du, du_p, ddu, terms, T):
     """
     d_back, d_fwd = _with_f3_of(d, d_p), _with_f3_of(d_p, d)
     # at t_k: the end rows of a period of length 0 (the state (u̇, ü) itself)
-    rows = (_end_rows(scaler, d_back, du, ddu, None, 0.0)
-            + _end_rows(scaler, d_fwd, du_p, ddu, None, T))
+    back = _end_rows(scaler, d_back, du, ddu, None, 0.0)
     taud = scaler.limits.taud
     if terms is None or terms[1] is None or terms[1].db is None or taud is None:
-        return rows
+        return back + _end_rows(scaler, d_fwd, du_p, ddu, None, T)
     tt, st = terms
     delta = d_p.f3 - d.f3
-    x = jnp.stack([delta, -delta])
-    m_x = jax.vmap(scaler.robot.mass_times)(jnp.stack([d.f, d_p.f]), x)
-    v3 = du[..., None] ** 3
-    back = _bounds.Rows(_bounds.Kind.TORQUE_RATE, tt.a1, tt.b2 + m_x[0] * v3, taud.lo, taud.hi)
-    fwd = _end_rows(scaler, d_fwd, du_p, ddu, st._replace(db=st.db + m_x[1]), T)[-1]
-    return rows + [back, fwd]
+    m_x = jax.vmap(scaler.robot.mass_times)(jnp.stack([d.f, d_p.f]), jnp.stack([delta, -delta]))
+    back_rate = _bounds.Rows(_bounds.Kind.TORQUE_RATE, tt.a1, tt.b2 + m_x[0] * du[..., None] ** 3, taud.lo, taud.hi)
+    # _jerk_rows_at puts the torque-rate row last
+    *fwd, fwd_rate = _end_rows(scaler, d_fwd, du_p, ddu, st._replace(db=st.db + m_x[1]), T)
+    return back + fwd + [back_rate, fwd_rate]
 
 
 def _margin_rows(rows, betas, gammas, k):

@@ -194,12 +194,11 @@ def test_mass_times_is_the_c_api_inertia_and_carries_the_f3_of_the_rate_terms():
     def parts(x, v, a):
         st, st_o = robot.speed_terms(d, rate=True), robot.speed_terms(d_other, rate=True)
         return (robot.mass_times(d.f, x), st.db, st_o.db, st.da1, st_o.da1, st.dg0, st_o.dg0,
-                robot.terms(d, v, a).b2, robot.terms(d_other, v, a).b2, robot.terms(d, v, a),
-                robot.torque_at_speed(st, d, v), st.a1)
+                robot.terms(d, v, a), robot.terms(d_other, v, a).b2, robot.torque_at_speed(st, d, v), st.a1)
 
     x = jnp.asarray(rng.normal(size=2))
-    mx, db, db_o, da1, da1_o, dg0, dg0_o, b2, b2_o, tt, a2_closed, a1_st = parts(x, jnp.asarray(0.8),
-                                                                                jnp.asarray(-1.5))
+    mx, db, db_o, da1, da1_o, dg0, dg0_o, tt, b2_o, a2_closed, a1_st = parts(x, jnp.asarray(0.8), jnp.asarray(-1.5))
+    b2 = tt.b2
     # the predicted torque rows' closed form: τ = a1·ü + a2(v) from the speed terms
     np.testing.assert_allclose(np.asarray(a2_closed), np.asarray(tt.a2), rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(np.asarray(a1_st), np.asarray(tt.a1), rtol=1e-12, atol=1e-12)
