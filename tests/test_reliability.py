@@ -180,8 +180,14 @@ def test_float32_and_float64_bounds_and_gradients():
         sc = js.Scaler(c(PATH), c(LIM), dt=jnp.asarray(1e-3, dtype), psi=psi, lookahead_points=8)
         return js.scale(sc, LAW, 1200, jnp.asarray(0.0, dtype))
 
-    f = jax.jit(run, static_argnums=0)
-    t64, t32 = f(jnp.float64, 0.9), f(jnp.float32, jnp.float32(0.9))
+    # one program per dtype: the trajectory comes out of the gradient's forward pass
+    def mean_u(psi, dtype):
+        tr = run(dtype, psi)
+        return jnp.mean(tr.samples.u), tr
+
+    g = jax.jit(jax.value_and_grad(mean_u, has_aux=True), static_argnums=1)
+    (_, t64), g64 = g(0.9, jnp.float64)
+    (_, t32), g32 = g(jnp.float32(0.9), jnp.float32)
     assert t32.samples.u.dtype == jnp.float32
     # float32 costs about 1e-5 relative in u and in the bounds here (measured 2e-6 / 3e-5)
     np.testing.assert_allclose(np.asarray(t32.samples.u), np.asarray(t64.samples.u), atol=2e-4)
@@ -199,8 +205,7 @@ def test_float32_and_float64_bounds_and_gradients():
         x64, x32 = np.asarray(getattr(b64, name)), np.asarray(getattr(b32, name), float)
         rel = np.max(np.abs(x32 - x64) / np.maximum(np.abs(x64), 1e-6))
         assert rel < 1e-3, (name, rel)
-    g = jax.jit(jax.grad(lambda p, dt: jnp.mean(run(dt, p).samples.u)), static_argnums=1)
-    g64, g32 = float(g(0.9, jnp.float64)), float(g(jnp.float32(0.9), jnp.float32))
+    g64, g32 = float(g64), float(g32)
     assert np.isfinite(g64) and np.isfinite(g32) and g64 > 0
     # measured 0.1412 (float32) against 0.1373 (float64): the run crosses filter switching points
     assert g32 == pytest.approx(g64, rel=0.1)
