@@ -3,14 +3,15 @@
 Inverse dynamics ID(q, q̇, q̈) = Ĥ(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) + v̂(q̇) is MuJoCo's
 ``qfrc_inverse`` with contacts and constraints off (rigid body, gravity, armature, joint
 damping = viscous friction V₁, joint springs) plus an explicit smooth Coulomb term
-V₂·tanh(q̇/ε). Two implementations of the same function (``load_robot(dynamics=...)``):
+V₂·tanh(q̇/ε). Three implementations of the same function (``load_robot(dynamics=...)``):
 ``"rnea"`` (default), a recursive Newton–Euler pass over the MJCF's tree written as fused
-element-wise arithmetic (:mod:`jaxscale._rnea`), and ``"mjx"``, ``mjx.inverse``. Both are
-checked against MuJoCo's C ``mj_inverse``; the first is several times faster (one fused
-kernel; docs/benchmarks.md). MuJoCo's ``frictionloss`` (V₂ in the MJCF) is read and zeroed:
-through the constraint solver it would make τ jump by 2V₂ at every velocity reversal, so τ̇
-would be unbounded there and gradients undefined. ε is stated per robot (default 0.05 rad/s
-or m/s).
+element-wise arithmetic (:mod:`jaxscale._rnea`), ``"rnea_compact"``, the same pass as array
+operations over the bodies (a smaller program: faster to compile), and ``"mjx"``,
+``mjx.inverse``. All are checked against MuJoCo's C ``mj_inverse``; the first is several
+times faster to run (one fused kernel; docs/benchmarks.md). MuJoCo's ``frictionloss`` (V₂
+in the MJCF) is read and zeroed: through the constraint solver it would make τ jump by 2V₂
+at every velocity reversal, so τ̇ would be unbounded there and gradients undefined. ε is
+stated per robot (default 0.05 rad/s or m/s).
 
 The torque rate τ̇ is one ``jax.jvp`` of ID along (q̇, q̈, q⃛) — no finite differences, no
 hand-written extended Newton–Euler. The robot is a pytree: its MJX model's arrays (masses,
@@ -107,6 +108,9 @@ jax.tree_util.register_dataclass(
 )
 
 
+_RNEA = {"rnea": _rnea.inverse, "rnea_compact": _rnea.inverse_compact}
+
+
 @dataclasses.dataclass(frozen=True)
 class Robot:
     """A fixed-base robot for the bounds estimator (a pytree)."""
@@ -116,13 +120,13 @@ class Robot:
     eps: Array  # smoothing velocity of the Coulomb term
     n_dof: int
     tool_site: int = -1  # id of the MJCF site named "tool" (−1: none)
-    dynamics: str = "mjx"  # "rnea" (with ``tree``) or "mjx"
+    dynamics: str = "mjx"  # "rnea" or "rnea_compact" (with ``tree``), or "mjx"
     tree: _rnea.Tree | None = None
 
     def inverse_dynamics(self, q, dq, ddq) -> Array:
         """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
-        if self.dynamics == "rnea":
-            tau = _rnea.inverse(self.model, self.tree, q, dq, ddq)
+        if self.dynamics in _RNEA:
+            tau = _RNEA[self.dynamics](self.model, self.tree, q, dq, ddq)
         else:
             d = mjx.make_data(self.model)
             d = d.replace(qpos=q, qvel=dq, qacc=ddq)
@@ -140,10 +144,10 @@ class Robot:
         """q̈ = FD(q, q̇, τ), the inverse of :meth:`inverse_dynamics`: ``"rnea"`` solves
         M(q)q̈ = τ − ID(q, q̇, 0) with M = ∂ID/∂q̈ (forward-mode, Cholesky); ``"mjx"`` is
         ``mjx.forward``. Unbatched (q of shape (nv,))."""
-        if self.dynamics == "rnea":
+        if self.dynamics in _RNEA:
             zero = jnp.zeros_like(dq)
             bias = self.inverse_dynamics(q, dq, zero)
-            M = jax.jacfwd(lambda a: _rnea.inverse(self.model, self.tree, q, zero, a))(zero)
+            M = jax.jacfwd(lambda a: _RNEA[self.dynamics](self.model, self.tree, q, zero, a))(zero)
             return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(M), tau - bias)
         d = mjx.make_data(self.model)
         d = d.replace(qpos=q, qvel=dq, qfrc_applied=tau - self.coulomb * jnp.tanh(dq / self.eps))
@@ -290,11 +294,13 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "
     """Load a fixed-base robot from an MJCF file, a built-in name ("rp") or an XML string.
 
     Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
-    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε). ``dynamics``: ``"rnea"``
-    (:mod:`jaxscale._rnea`, the default) or ``"mjx"`` (``mjx.inverse``), the same function.
+    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε). ``dynamics``, the same
+    function three ways: ``"rnea"`` (:mod:`jaxscale._rnea`, the default: fastest to run),
+    ``"rnea_compact"`` (the same pass as array operations over the bodies: compiles several
+    times faster for arms of many bodies, runs slower batched) or ``"mjx"`` (``mjx.inverse``).
     """
-    if dynamics not in ("rnea", "mjx"):
-        raise ValueError(f"dynamics: must be 'rnea' or 'mjx', got {dynamics!r}")
+    if dynamics not in ("rnea", "rnea_compact", "mjx"):
+        raise ValueError(f"dynamics: must be 'rnea', 'rnea_compact' or 'mjx', got {dynamics!r}")
     m = _parse(str(mjcf))
     ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     bad = [int(t) for t in m.jnt_type if int(t) not in ok_types]
@@ -306,8 +312,8 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "
     tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
     m = _prepare(m)
     why = _rnea.unsupported(m)
-    if dynamics == "rnea" and why:
-        raise ValueError(f"robot: {why}, which dynamics='rnea' does not model; use dynamics='mjx'")
+    if dynamics != "mjx" and why:
+        raise ValueError(f"robot: {why}, which dynamics={dynamics!r} does not model; use dynamics='mjx'")
     tree = _rnea.tree_of(m)
     model = mjx.put_model(m, impl="jax")
     return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree)

@@ -9,6 +9,9 @@ import pytest
 import jaxscale as js
 
 ROBOT = js.load_robot("panda7")
+# The same dynamics as array operations over the bodies (equal to ROBOT's to rounding, checked
+# below): the scaler test's step compiles ~4.5x faster with it.
+COMPACT = js.load_robot("panda7", dynamics="rnea_compact")
 LIMITS = js.panda_limits()
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 EPS = 0.05
@@ -32,6 +35,9 @@ def test_panda_inverse_dynamics_and_torque_rate_match_c_api():
         dq, ddq, dddq = rng.normal(size=7), 3 * rng.normal(size=7), 30 * rng.normal(size=7)
         tau, dtau = tau_rate(q, dq, ddq, dddq)
         np.testing.assert_allclose(np.asarray(tau), _c_inverse(m, d, q, dq, ddq), rtol=1e-5, atol=1e-8)
+        tau_c, dtau_c = jax.jit(COMPACT.torque_rate)(q, dq, ddq, dddq)
+        np.testing.assert_allclose(np.asarray(tau_c), np.asarray(tau), rtol=1e-12, atol=1e-11)
+        np.testing.assert_allclose(np.asarray(dtau_c), np.asarray(dtau), rtol=1e-12, atol=1e-10)
         fd = (_c_inverse(m, d, q + h * dq, dq + h * ddq, ddq + h * dddq)
               - _c_inverse(m, d, q - h * dq, dq - h * ddq, ddq - h * dddq)) / (2 * h)
         np.testing.assert_allclose(np.asarray(dtau), fd, rtol=1e-5, atol=1e-5)
@@ -45,7 +51,7 @@ def test_panda_random_splines_all_five_limits():
     margins = jnp.asarray([0.3, 0.3, 0.3, -1.0])
 
     def run(path, margin):
-        sc = js.Scaler(path, LIMITS, dt=1e-3, robot=ROBOT, lookahead_points=16, lookahead_safety=0.5,
+        sc = js.Scaler(path, LIMITS, dt=1e-3, robot=COMPACT, lookahead_points=16, lookahead_safety=0.5,
                        feasibility_margin=margin)
         return js.scale(sc, js.constant_speed(2.0), 3000)
 

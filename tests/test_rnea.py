@@ -51,12 +51,13 @@ def _c_inverse(m, q, dq, ddq):
     return d.qfrc_inverse.copy()
 
 
-def test_tree_model_matches_c_api_in_both_dynamics_paths():
+@pytest.mark.parametrize("form", ["rnea", "rnea_compact"])
+def test_tree_model_matches_c_api_in_every_dynamics_path(form):
     m = js.mj_model(TREE)
     assert m.nv == 5 and m.jnt_stiffness[0] == 2 and m.qpos0[0] == pytest.approx(0.4)
-    rob = js.load_robot(TREE)
+    rob = js.load_robot(TREE) if form == "rnea" else js.load_robot(TREE, dynamics=form)
     mjx_rob = js.load_robot(TREE, dynamics="mjx")
-    assert rob.dynamics == "rnea" and mjx_rob.dynamics == "mjx"
+    assert rob.dynamics == form and mjx_rob.dynamics == "mjx"
     f = jax.jit(lambda r, q, dq, ddq: r.inverse_dynamics(q, dq, ddq) - r.coulomb * jnp.tanh(dq / r.eps))
     rng = np.random.default_rng(0)
     for _ in range(10):
@@ -95,9 +96,11 @@ def test_perturbed_tree_gradients_agree_between_paths():
         return jnp.sum(js.perturb_robot(rob, mass=k).inverse_dynamics(q, dq, ddq) ** 2)
 
     g_rnea = jax.grad(tau_sum)(1.1, js.load_robot(TREE))
+    g_compact = jax.grad(tau_sum)(1.1, js.load_robot(TREE, dynamics="rnea_compact"))
     g_mjx = jax.grad(tau_sum)(1.1, js.load_robot(TREE, dynamics="mjx"))
     assert np.isfinite(g_rnea) and abs(g_rnea) > 1e-3
     np.testing.assert_allclose(float(g_rnea), float(g_mjx), rtol=1e-8)
+    np.testing.assert_allclose(float(g_compact), float(g_mjx), rtol=1e-8)
 
 
 def test_models_the_pass_does_not_cover_are_refused_with_a_pointer_to_mjx():
