@@ -77,9 +77,10 @@ def test_leading_batch_axes_broadcast_like_vmap():
     np.testing.assert_allclose(np.asarray(batched), np.asarray(mapped), rtol=1e-12, atol=1e-12)
 
 
-def test_forward_dynamics_of_the_tree_matches_c_api():
+@pytest.mark.parametrize("form", ["rnea", "rnea_compact"])
+def test_forward_dynamics_of_the_tree_matches_c_api(form):
     m = js.mj_model(TREE)
-    rob = js.load_robot(TREE)
+    rob = js.load_robot(TREE, dynamics=form)
     rng = np.random.default_rng(2)
     q, dq, tau = rng.normal(size=(3, 5))
     d = mujoco.MjData(m)
