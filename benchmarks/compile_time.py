@@ -1,13 +1,15 @@
 """Compile time and program size of one scaler step, per robot.
 
     python benchmarks/compile_time.py [--robots rp panda7] [--lookaheads 0 16] [--dtypes float64]
+                                      [--dynamics rnea rnea_compact]
 
-The step is the one of ``step_latency.py`` (all five limits, model-based torque rows, RNEA
-dynamics): ``jax.jit(scaler_step).lower(...)`` (tracing; the StableHLO's size in characters
-is printed) then ``.compile()`` (XLA), each timed once in a fresh trace cache. Compile time
-is what a user waits for before the first step, and what each test that builds a new
-scaler configuration costs CI. To compare two versions, run the script from each checkout
-(e.g. a ``git worktree``), one after the other on the same machine.
+The step is the one of ``step_latency.py`` (all five limits, model-based torque rows; the
+dynamics forms of ``load_robot(dynamics=...)``): ``jax.jit(scaler_step).lower(...)``
+(tracing; the StableHLO's size in characters is printed) then ``.compile()`` (XLA), each
+timed once in a fresh trace cache. Compile time is what a user waits for before the first
+step, and what each test that builds a new scaler configuration costs CI. To compare two
+versions, run the script from each checkout (e.g. a ``git worktree``), one after the other
+on the same machine.
 """
 
 from __future__ import annotations
@@ -27,8 +29,8 @@ from step_latency import problem  # noqa: E402
 import jaxscale as js  # noqa: E402
 
 
-def measure(name: str, lookahead: int, dtype: str) -> tuple[float, float, int]:
-    scaler = problem(name, lookahead)
+def measure(name: str, lookahead: int, dtype: str, dynamics: str) -> tuple[float, float, int]:
+    scaler = problem(name, lookahead, dynamics)
     if dtype == "float32":
         scaler = jax.tree.map(
             lambda x: jnp.asarray(x, jnp.float32) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, scaler)
@@ -48,15 +50,17 @@ def main() -> None:
     ap.add_argument("--robots", nargs="+", default=["rp", "panda7"])
     ap.add_argument("--lookaheads", nargs="+", type=int, default=[0, 16])
     ap.add_argument("--dtypes", nargs="+", default=["float64"], choices=["float32", "float64"])
+    ap.add_argument("--dynamics", nargs="+", default=["rnea", "rnea_compact"])
     args = ap.parse_args()
     print(f"jax {jax.__version__}, {jax.devices()[0].platform}, jaxscale from {js.__file__}")
-    print("| robot | look-ahead | dtype | trace [s] | compile [s] | StableHLO [M chars] |")
-    print("|---|---|---|---|---|---|")
+    print("| robot | dynamics | look-ahead | dtype | trace [s] | compile [s] | StableHLO [M chars] |")
+    print("|---|---|---|---|---|---|---|")
     for name in args.robots:
-        for la in args.lookaheads:
-            for dt in args.dtypes:
-                tr, co, n = measure(name, la, dt)
-                print(f"| {name} | {la} | {dt} | {tr:.1f} | {co:.1f} | {n / 1e6:.2f} |", flush=True)
+        for dyn in args.dynamics:
+            for la in args.lookaheads:
+                for dt in args.dtypes:
+                    tr, co, n = measure(name, la, dt, dyn)
+                    print(f"| {name} | {dyn} | {la} | {dt} | {tr:.1f} | {co:.1f} | {n / 1e6:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

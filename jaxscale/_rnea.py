@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from ._kinematics import _add, _axis_angle, _cross, _dot, _mm, _mv, _quat_mat, _scale, _vec
+from ._kinematics import _add, _axis_angle, _cross, _dot, _mm, _mv, _quat_mat, _scale, _vec, axis_angle, quat_to_rot
 
 HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)  # the other joint type here is a slide
 
@@ -165,35 +165,12 @@ def _ancestry(tree: Tree) -> tuple[np.ndarray, np.ndarray]:
     return body, dof
 
 
-def _amm(A, B):  # array forms of the tuple algebra: (..., 3) vectors, (..., 3, 3) matrices
+def _amm(A, B):  # (..., 3, 3) matrices and (..., 3) vectors: products as reductions
     return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
 
 
 def _amv(R, v):
     return jnp.sum(R * v[..., None, :], axis=-1)
-
-
-def _across(a, b):
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return jnp.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _aquat(q):
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    rows = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
-    return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
-
-
-def _rodrigues(a, th):
-    """Rotation by th about the unit axis a: cI + s[a]× + (1 − c)aaᵀ (a: (n, 3), th: (..., n))."""
-    c, s = jnp.cos(th)[..., None, None], jnp.sin(th)[..., None, None]
-    x, y, z = a[:, 0], a[:, 1], a[:, 2]
-    o = jnp.zeros_like(x)
-    K = jnp.stack([jnp.stack([o, -z, y], -1), jnp.stack([z, o, -x], -1), jnp.stack([-y, x, o], -1)], -2)
-    return c * jnp.eye(3, dtype=a.dtype) + s * K + (1.0 - c) * (a[:, :, None] * a[:, None, :])
 
 
 def _sum_over(mat: np.ndarray, x):
@@ -220,8 +197,8 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
     jid, qadr = np.array([j for _, j, _, _ in joints]), np.array([a for _, _, a, _ in joints])
     th = q[..., qadr] - f(model.qpos0)[qadr]  # per joint, in body order
     axis = f(model.jnt_axis)[jid]
-    turn = _rodrigues(axis, th)
-    body_rot, body_pos, jnt_pos = _aquat(f(model.body_quat)), f(model.body_pos), f(model.jnt_pos)
+    turn = axis_angle(axis, th)
+    body_rot, body_pos, jnt_pos = quat_to_rot(f(model.body_quat)), f(model.body_pos), f(model.jnt_pos)
     frames = [(jnp.broadcast_to(jnp.eye(3, dtype=dtype), batch + (3, 3)), jnp.zeros(batch + (3,), dtype))]
     s_w, s_v = [None] * nv, [None] * nv  # the motion axes S = (s_w, s_v) per dof, in the world
     k = 0
@@ -234,7 +211,7 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
                 anchor = p + _amv(R, jnt_pos[j])
                 R = _amm(R, turn[..., k, :, :])
                 p = anchor - _amv(R, jnt_pos[j])
-                s_w[da], s_v[da] = x, _across(anchor, x)
+                s_w[da], s_v[da] = x, jnp.cross(anchor, x)
             else:
                 p = p + x * th[..., k, None]
                 s_w[da], s_v[da] = jnp.zeros_like(x), x
@@ -245,20 +222,20 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
     qd, qdd = dq[..., None], ddq[..., None]
     # V at each dof's frame, then the per-dof acceleration terms S q̈ + V ×ₘ S q̇
     w_j, v_j = _sum_over(dof, s_w * qd), _sum_over(dof, s_v * qd)
-    alpha = _across(w_j, s_w) * qd + s_w * qdd
-    acc = (_across(w_j, s_v) + _across(v_j, s_w)) * qd + s_v * qdd
+    alpha = jnp.cross(w_j, s_w) * qd + s_w * qdd
+    acc = (jnp.cross(w_j, s_v) + jnp.cross(v_j, s_w)) * qd + s_v * qdd
     w, v = _sum_over(body, s_w * qd), _sum_over(body, s_v * qd)
     al, a = _sum_over(body, alpha), _sum_over(body, acc) - f(model.opt.gravity)  # base: A₀ = (0, −g)
     # body force about the origin: F = I·A + V ×* (I·V), from mass m, COM c, inertia I_c
     m = f(model.body_mass)[1:, None]
     c = p + _amv(R, f(model.body_ipos)[1:])
-    Rc = _amm(R, _aquat(f(model.body_iquat)[1:]))
+    Rc = _amm(R, quat_to_rot(f(model.body_iquat)[1:]))
     I_c = _amm(Rc * f(model.body_inertia)[1:, None, :], jnp.swapaxes(Rc, -1, -2))
-    h = m * (v + _across(w, c))  # linear momentum
-    L = _amv(I_c, w) + _across(c, h)  # angular momentum about the origin
-    ac = m * (a + _across(al, c))
-    n = _amv(I_c, al) + _across(c, ac) + _across(w, L) + _across(v, h)
-    fl = ac + _across(w, h)
+    h = m * (v + jnp.cross(w, c))  # linear momentum
+    L = _amv(I_c, w) + jnp.cross(c, h)  # angular momentum about the origin
+    ac = m * (a + jnp.cross(al, c))
+    n = _amv(I_c, al) + jnp.cross(c, ac) + jnp.cross(w, L) + jnp.cross(v, h)
+    fl = ac + jnp.cross(w, h)
     # the force through each dof's joint: its body's subtree, τ = Sᵀ F̄
     tau = jnp.sum(s_w * _sum_over(body.T, n) + s_v * _sum_over(body.T, fl), axis=-1)
     passive = f(model.dof_armature) * ddq + f(model.dof_damping) * dq
