@@ -23,7 +23,7 @@ Two forms of the same pass (equal to rounding, 1e-14 on the test models):
   4.5 minutes on a 2-core CPU).
 - :func:`inverse_compact` (``dynamics="rnea_compact"``): only the frames are placed body by
   body; the motion and the forces are array operations over all bodies at once (sums over
-  the tree's constant ancestry matrices). A program ~2.3× smaller for that step, compiled
+  the tree's constant ancestry matrices). A program ~2.6× smaller for that step, compiled
   4.5× faster, and an unbatched step with look-ahead ~2.3× faster; but torque + torque rate
   alone runs 2–5× slower per sample and a batched step ~15 % slower (docs/benchmarks.md).
 
