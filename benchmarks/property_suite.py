@@ -11,7 +11,7 @@ Each case: a random 5-waypoint spline for the robot (RP or the Panda-like arm), 
 asymmetric limits (each side of each of the five limits × U(0.5, 1.5) of the nominal ones),
 a constant-speed reference u_d = u0 + v·t with v ~ U(0.3, 3), and a random start u0 ~ U(0, 0.2)
 at rest; jaxscale in model-based mode (torque and torque-rate rows, look-ahead 16 with a
-512-point velocity curve, ``--curve``) scales it.
+512-point velocity curve, ``--curve``, with its default 8 samples per cell) scales it.
 
 Re-checked outside jaxscale's own numbers:
 - joint velocity, acceleration, jerk by first, second and third finite differences of the
@@ -53,7 +53,10 @@ HOME = {"panda7": np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785]), "rp": np.
 SPREAD = {"panda7": 0.5, "rp": 0.4}
 MAX_RECORDS = 200  # failing cases kept (inputs and excesses) per robot
 CURVE = 512  # points of the scaler's velocity curve (js.with_velocity_curve; 0: none); --curve
-STEPS = {"panda7": 6000, "rp": 6000}  # 6 s: the median traversal takes 2–2.5 s
+# The horizon in periods; the median traversal takes 2–2.5 s. RP: 12 s, since 2 of the 254 016
+# RP cases of seeds 16 and 17 were still moving at 6 s (u̇ 0.11 and 0.17) and finish in 6.02 and
+# 6.06 s; a chunk runs only until its slowest case is done.
+STEPS = {"panda7": 6000, "rp": 12000}
 
 
 def nominal(name: str) -> js.JointLimits:

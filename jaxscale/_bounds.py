@@ -77,6 +77,9 @@ class BoundsReport(NamedTuple):
     # no larger in size than the jerk bound now, and than its value at the ramp's end.
     # None: the jerk bounds themselves (see ``_scaler._jerk_authority``).
     ramp_jerk: Limit | None = None
+    # The u where the look-ahead's anticipated S⁺ inside the ramp ü → 0 is tightest (+inf:
+    # none), read again at the next step (``ScalerState.watch``). None: no look-ahead.
+    watch: Array | None = None
 
 
 class Limit(NamedTuple):

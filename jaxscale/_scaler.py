@@ -62,7 +62,10 @@ class Scaler:
       ψ scales the tool velocity limits too.
     velocity_curve: R⁺ (velocity rows lowered to R̃⁺) sampled on a uniform grid of u over
       [0, u_end], set by :func:`with_velocity_curve`; the look-ahead then also brakes to
-      every grid segment in its horizon, not only to its preview points (``None``: off).
+      every cell of the grid in its horizon (``curve_refine`` samples each), not only to its
+      preview points (``None``: off).
+    curve_refine: samples of ``velocity_curve`` per braking cell (static): a cell's target is
+      the least R⁺ sampled in it, so that dips narrower than a cell are kept.
     """
 
     path: Path
@@ -79,24 +82,27 @@ class Scaler:
     jerk_margin: Array | float = 0.2
     tool_limits: ToolLimits | None = None
     velocity_curve: Array | None = None
+    curve_refine: int = 1
 
 
 jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
                  "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve"],
-    meta_fields=["predictive", "lookahead_points"],
+    meta_fields=["predictive", "lookahead_points", "curve_refine"],
 )
 
 
 class ScalerState(NamedTuple):
     """Time, filter state, and R⁺ and its rate at the last step (+inf and 0 before the
-    first), from which the filter's velocity guard takes the rate of a falling bound."""
+    first), from which the filter's velocity guard takes the rate of a falling bound; and
+    the look-ahead's watch point (+inf: none; ``BoundsReport.watch``)."""
 
     t: Array
     filter: FilterState
     du_max: Array | float = jnp.inf
     du_max_rate: Array | float = 0.0
+    watch: Array | float = jnp.inf
 
 
 class Sample(NamedTuple):
@@ -123,7 +129,8 @@ class Sample(NamedTuple):
 def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerState:
     """Scaler state at time t0 with the filter at (u0, u̇0, ü0)."""
     fs = filter_init(u0, du0, ddu0)
-    return ScalerState(jnp.asarray(t0, fs.u.dtype), fs, jnp.full_like(fs.u, jnp.inf), jnp.zeros_like(fs.u))
+    inf = jnp.full_like(fs.u, jnp.inf)
+    return ScalerState(jnp.asarray(t0, fs.u.dtype), fs, inf, jnp.zeros_like(fs.u), inf)
 
 
 def _scaled(lim: _bounds.Limit | None, psi) -> _bounds.Limit | None:
@@ -178,7 +185,7 @@ def _levels(scaler: Scaler, d, du, ddu, measurement, rate: bool = True):
     return vel, acc, jerk, extra
 
 
-def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
+def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None, watch=None):
     """Bounds estimator at the state (u, u̇, ü): (BoundsReport, PathDerivatives, extras).
 
     Velocity and acceleration rows are taken at the predicted next state when
@@ -186,7 +193,8 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     (predictive) also at the end of the period (:func:`_end_rows`).
     In controller mode (``measurement`` given) the predicted rows keep the measurement:
     they describe the torque the controller commands at t_k for the set-point u_{k+1}
-    (see :mod:`jaxscale._simulate`).
+    (see :mod:`jaxscale._simulate`). ``watch``: the look-ahead's watch point from the
+    last step's report (``BoundsReport.watch``; None: none).
     """
     discrete = (scaler.predictive and measurement is not None and measurement.tau_prev is not None
                 and scaler.robot is not None and scaler.limits.taud is not None)
@@ -248,7 +256,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None):
     v_feas = _feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
     report = _lower_du_max(report, v_feas, _bounds.Kind.FEASIBILITY)
     if scaler.lookahead_points > 0:
-        report = _lookahead(scaler, u, du, ddu, report, d_vel, st)
+        report = _lookahead(scaler, u, du, ddu, report, d_vel, st, watch)
     return report, d, extra
 
 
@@ -562,31 +570,40 @@ def _velocity_bound(scaler: Scaler, d, du, st):
     return _feasible_speed(scaler, d, _bounds.intersect(vel).hi, st=st)
 
 
-def with_velocity_curve(scaler: Scaler, n: int = 512) -> Scaler:
-    """``scaler`` with its ``velocity_curve``: R⁺ at n evenly spaced u in [0, u_end].
+def with_velocity_curve(scaler: Scaler, n: int = 512, refine: int = 8) -> Scaler:
+    """``scaler`` with its ``velocity_curve``: R⁺ on a grid of n − 1 braking cells over
+    [0, u_end], ``refine`` evenly spaced samples each ((n − 1)·refine + 1 values).
 
     The look-ahead's preview points lie at u + u̇·τ·(i/N)²: a dip of R⁺ narrower than their
     spacing is seen only when it is near, too late to brake for, and is found and lost
     again as the points slide (measured on a random RP spline: a feasibility dip 0.008
     wide in u, R⁺ 0.56 → 0.34, made the look-ahead's R⁺ jump between 0.34 and 0.50 from
     one step to the next; the motion ran into it at 0.46 and τ̇ went 12 % over). With the
-    curve, every segment of the grid within the horizon is a braking target too, its value
-    the smaller of its two ends. Jittable and differentiable; compute it again (inside the
-    traced function) when the limits, ψ or the model change. Cost: n feasibility searches
-    once, and 3n closed-form braking speeds per step.
+    curve, every cell within the horizon is a braking target too, its value the least R⁺
+    sampled on the part of it ahead. Dips narrower than a cell exist: where a joint
+    reverses (f'ⱼ = 0), its acceleration row no longer depends on ü and bounds f''ⱼu̇² alone;
+    in seed-18 case 53738 of the property suite, that and a torque-rate margin row just
+    before a spline knot made R⁺ 0.608 over 0.001 of u, between two grid points 0.002
+    apart where it was 0.642, and q̈ went 0.14 % of its range over. ``refine`` samples per
+    cell find such dips without adding braking targets. Jittable and differentiable;
+    compute it again (inside the traced function) when the limits, ψ or the model change.
+    Cost: (n − 1)·refine + 1 feasibility searches once; per step, 3n closed-form braking
+    speeds and a masked minimum over the samples.
     """
     if n < 2:
         raise ValueError(f"n: the velocity curve needs at least 2 points, got {n}")
+    if not isinstance(refine, int) or refine < 1:
+        raise ValueError(f"refine: expected an integer >= 1 (samples per cell), got {refine!r}")
     if jnp.ndim(scaler.path.u_end) != 0:
         raise ValueError("scaler: its path is a batch (u_end has shape "
                          f"{jnp.shape(scaler.path.u_end)}); call with_velocity_curve inside jax.vmap")
-    u = _curve_grid(scaler, n, jnp.result_type(scaler.path.u_end, float))
+    u = _curve_grid(scaler, (n - 1) * refine + 1, jnp.result_type(scaler.path.u_end, float))
 
     def at(u_):
         d = path_derivatives(scaler.path, u_)
         return _velocity_bound(scaler, d, jnp.zeros_like(u_), _speed_terms(scaler, d))
 
-    return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u))
+    return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u), curve_refine=refine)
 
 
 def _curve_grid(scaler: Scaler, n: int, dtype):
@@ -595,15 +612,19 @@ def _curve_grid(scaler: Scaler, n: int, dtype):
 
 
 def _curve_targets(scaler: Scaler, u_next, u_last):
-    """Braking targets of ``scaler.velocity_curve``: each grid segment [u_j, u_{j+1}] ahead of
-    u_{k+1} and starting before u_last gives (position max(u_j, u_{k+1}), the segment's
-    smaller end — at u_{k+1} the curve's value there —, active)."""
-    c = scaler.velocity_curve
-    ug = _curve_grid(scaler, c.shape[-1], c.dtype)
-    left = jnp.where(ug[:-1] < u_next, jnp.interp(u_next, ug, c), c[:-1])
-    value = jnp.minimum(left, c[1:])
+    """Braking targets of ``scaler.velocity_curve``: each cell [u_j, u_{j+1}] (``curve_refine``
+    samples apart) ahead of u_{k+1} and starting before u_last gives (position
+    max(u_j, u_{k+1}), the least R⁺ sampled in it ahead of u_{k+1} — and, in the cell holding
+    u_{k+1}, R⁺ interpolated there —, active). With one sample per cell: the smaller end."""
+    c, k = scaler.velocity_curve, scaler.curve_refine
+    uf = _curve_grid(scaler, c.shape[-1], c.dtype)
+    ahead = jnp.where(uf > u_next, c, jnp.inf)
+    cells = jnp.minimum(jnp.min(ahead[:-1].reshape(-1, k), axis=1), ahead[k::k])
+    ug = uf[::k]
+    here = (ug[:-1] <= u_next) & (ug[1:] > u_next)
+    cells = jnp.where(here, jnp.minimum(cells, jnp.interp(u_next, uf, c)), cells)
     active = (ug[1:] > u_next) & (ug[:-1] <= u_last)
-    return jnp.maximum(ug[:-1], u_next), value, active
+    return jnp.maximum(ug[:-1], u_next), cells, active
 
 
 def _brake_distance(v, w, A, J):
@@ -658,7 +679,7 @@ def _max_speed_to_brake(w, delta, A, J):
     return jnp.where(active, newton, v0 + (w - w0))
 
 
-def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) -> BoundsReport:
+def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, watch=None) -> BoundsReport:
     """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
 
     The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·(i/N)²
@@ -678,6 +699,10 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     distances are therefore measured from u + s₀, and the bound at u + s₀ itself is one more
     preview point: the filter's velocity guard assumes a constant R⁺, so a falling R⁺ is
     handed to it at the value it will have when braking can begin.
+
+    ``watch``: the u where the ramp's anticipated S⁺ was tightest at the last step, read
+    again with the ramp's points while it lies inside the ramp (see below); the report's
+    ``watch`` is where it is tightest now.
     """
     n = scaler.lookahead_points
     b = report.bounds
@@ -733,12 +758,34 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
     a_ramp = a_pos * (1.0 - ramp_frac)
     v_ramp = v0 + a_pos * t0 * (ramp_frac - 0.5 * ramp_frac**2)
-    d_ramp, st_ramp = jax.vmap(terms_at)(u_ramp)
+    # The ramp's points lie at fixed fractions of [u_{k+1}, u + s₀] and slide with u and s₀:
+    # a dip of S⁺ between u_{k+1} and the first of them is lost once that point has slid
+    # past it, and S⁺ rises back before u gets there (seed-18 cases 20891, 34144 of the
+    # property suite: a torque-rate margin row's S⁺ along the path dipped to 1.0 about 0.01
+    # ahead while the first point, 0.014 ahead, moved on; S⁺ rose 1.7 → 2.7 within two
+    # periods, the filter raised ü with U⁺ ≈ 108 and could bring it down with U⁻ ≈ −41 only,
+    # the row's offset passed its limit at the dip and τ̇ went 4–6 % over). The point where
+    # S⁺ was tightest at the last step (``watch``) is read again until u passes it.
+    if watch is not None:
+        w_u = lax.stop_gradient(jnp.asarray(watch, u.dtype))
+        live = (w_u > u_next) & (w_u < u + s0)
+        u_ramp = jnp.concatenate([u_ramp, jnp.where(live, w_u, u_ramp[:1])])
+    d_all, st_all = jax.vmap(terms_at)(u_ramp)
+    ends = lambda x: x[:_RAMP_POINTS]  # noqa: E731
+    d_ramp, st_ramp = jax.tree.map(ends, d_all), jax.tree.map(ends, st_all)
     r_jerk = jax.vmap(jerk_at)(d_ramp, st_ramp, v_ramp, a_ramp)
     # velocity and S⁺ at the 3 points inside the ramp; at its end the jerk only
-    inner = lambda x: x[:-1]  # noqa: E731
+    inner = lambda x: x[:_RAMP_POINTS - 1]  # noqa: E731
     w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(jax.tree.map(inner, d_ramp), jax.tree.map(inner, st_ramp))
-    u_ramp = inner(u_ramp)
+    if watch is not None:  # S⁺ at the watch point (at the peak speed, as inside the ramp)
+        last = lambda x: x[-1]  # noqa: E731
+        iv_w = _acc_interval(scaler, jax.tree.map(last, d_all), v_peak, jax.tree.map(last, st_all))
+        r_hi = jnp.concatenate([r_hi, iv_w.hi[None]])
+        r_empty = jnp.concatenate([r_empty, (iv_w.empty | ~live)[None]])
+        r_jhi = jnp.concatenate([r_jhi, iv_w.joint_hi[None]])
+        u_ramp = jnp.concatenate([inner(u_ramp), u_ramp[-1:]])
+    else:
+        u_ramp = inner(u_ramp)
     w_ramp = jnp.min(w_ramp)
     rj = report.ramp_jerk
     inside = jnp.max(jnp.where(r_jerk.empty, -jnp.inf, r_jerk.lo))
@@ -838,6 +885,10 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now) 
     cap_hi = jnp.where(jnp.concatenate([ok, r_ok]), hi_all + slack_all * -report.ramp_jerk.lo, jnp.inf)
     s_jhi = jnp.concatenate([s_jhi, r_jhi])
     i_hi, i_lo = jnp.argmin(cap_hi), jnp.argmax(cap_lo)
+    if watch is not None:  # where the ramp's S⁺ (its points and the watch point) is tightest now
+        cap_r = cap_hi[n + 1:]
+        i_r = jnp.argmin(cap_r)
+        report = report._replace(watch=lax.stop_gradient(jnp.where(cap_r[i_r] < jnp.inf, u_ramp[i_r], jnp.inf)))
     ant_hi = jnp.maximum(cap_hi[i_hi], jnp.maximum(b.ddu_min, 0.0))
     ant_lo = jnp.minimum(cap_lo[i_lo], jnp.minimum(b.ddu_max, 0.0))
     use_hi = ant_hi < s_hi
@@ -870,7 +921,8 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     """
     fs = state.filter
     report: BoundsReport
-    report, d, extra = estimate_bounds(scaler, fs.u, fs.du, fs.ddu, measurement)
+    report, d, extra = estimate_bounds(scaler, fs.u, fs.du, fs.ddu, measurement,
+                                     jnp.asarray(state.watch, fs.u.dtype))
     # The filter state's dtype is the scaler's working precision.
     cast = lambda tree: jax.tree.map(lambda x: jnp.asarray(x, fs.u.dtype), tree)  # noqa: E731
     reference = cast(reference)
@@ -899,6 +951,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # 1.1e-3 and a q⃛ excess of 3.9e-3 of the range, using the rate only while u̇ is above R⁺
     # gave the q̇ excess back at 2.458 s).
     nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate, ramp_jerk=cast(report.ramp_jerk))
+    watch = state.watch if report.watch is None else report.watch
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
@@ -921,7 +974,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         bad=jnp.stack([~ref_ok, ~bounds_ok]),
         extra=None if extra is None else Torques(extra.a1 * ddu_ + extra.a2, extra.a1 * j_ + extra.b2),
     )
-    return ScalerState(state.t + jnp.asarray(scaler.dt, state.t.dtype), nxt, r_now, fall), sample
+    return ScalerState(state.t + jnp.asarray(scaler.dt, state.t.dtype), nxt, r_now, fall, watch), sample
 
 
 class Torques(NamedTuple):

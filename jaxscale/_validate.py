@@ -85,6 +85,10 @@ def check_scaler(scaler) -> None:
         if np.ndim(curve) < 1 or np.shape(curve)[-1] < 2:
             raise ValueError(f"velocity_curve: expected at least 2 samples along its last axis, got shape "
                              f"{np.shape(curve)}; build it with js.with_velocity_curve(scaler, n)")
+        k = scaler.curve_refine
+        if not isinstance(k, int) or k < 1 or (np.shape(curve)[-1] - 1) % k:
+            raise ValueError(f"curve_refine: expected an integer >= 1 that divides the {np.shape(curve)[-1] - 1} "
+                             f"intervals of velocity_curve, got {k!r}")
         if scaler.lookahead_points == 0:
             raise ValueError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0")
         if _concrete(curve) and not np.all(np.asarray(curve, float) >= 0):

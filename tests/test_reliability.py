@@ -73,6 +73,9 @@ def test_bad_scaler_parameters():
 def test_bad_velocity_curve():
     sc = js.Scaler(PATH, LIM, lookahead_points=4)
     raises(ValueError, "n", js.with_velocity_curve, sc, 1)
+    raises(ValueError, "refine", js.with_velocity_curve, sc, 8, 0)
+    uneven = dataclasses.replace(sc, velocity_curve=jnp.ones(4), curve_refine=2)  # 3 intervals
+    raises(ValueError, "curve_refine", js.scale, uneven, LAW, 10)
     batch = js.Scaler(js.stack_paths([PATH, PATH]), LIM, lookahead_points=4)
     raises(ValueError, "inside jax.vmap", js.with_velocity_curve, batch, 8)
     for bad in (jnp.ones(1), jnp.asarray([1.0, np.nan, 1.0]), -jnp.ones(4)):

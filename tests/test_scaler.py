@@ -201,45 +201,80 @@ def _bump(u, p):
 
 
 BUMP = js.Path(_bump, {"a": jnp.asarray(0.005), "w": jnp.asarray(0.0005)}, 1.0)
+# the same dip (R⁺ down to 1/11) five times narrower: ~0.0004 of u, a fifth of a 512-point grid cell
+NARROW_BUMP = js.Path(_bump, {"a": jnp.asarray(0.001), "w": jnp.asarray(0.0001)}, 1.0)
 BUMP_LIMITS = js.JointLimits(qd=js.limit([-1.0, -1.0], [1.0, 1.0]), qdd=js.limit([-6.0, -6.0], [6.0, 6.0]),
                              qddd=js.limit([-200.0, -200.0], [200.0, 200.0]))
 
 
 def test_velocity_curve_is_the_velocity_bound_on_its_grid():
     """Kinematic velocity rows only (feasibility off): R⁺(u) = min_i q̇ᵢ⁺/|f'ᵢ(u)|, with f'
-    from central differences of the path function — an independent reference."""
+    from central differences of the path function — an independent reference — at the
+    (n − 1)·refine + 1 samples."""
     sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), feasibility_margin=-1.0, jerk_margin=-1.0)
-    curve = np.asarray(js.with_velocity_curve(sc, 301).velocity_curve)
-    u = np.linspace(0.0, 1.0, 301)
+    with_curve = js.with_velocity_curve(sc, 301, refine=4)
+    curve = np.asarray(with_curve.velocity_curve)
+    assert curve.shape == (1201,) and with_curve.curve_refine == 4
+    u = np.linspace(0.0, 1.0, 1201)
     h = 1e-7  # truncation error ~h²·f'''/6 ~ 1e-7 relative at the dip, rounding ~1e-9
     q = lambda x: np.asarray(_bump(jnp.asarray(x), BUMP.params))  # noqa: E731
-    f1 = np.stack([(q(x + h) - q(x - h)) / (2 * h) for x in u])
-    np.testing.assert_allclose(curve, np.min(1.0 / np.abs(f1), axis=1), rtol=1e-6)
+    f1 = (q(u + h) - q(u - h)) / (2 * h)  # (2, 1201)
+    np.testing.assert_allclose(curve, np.min(1.0 / np.abs(f1), axis=0), rtol=1e-6)
     assert curve.min() < 0.15 and curve.max() > 0.99  # the dip: f'₁ up to 1 + 0.005/0.0005
     with pytest.raises(ValueError, match="n:"):
         js.with_velocity_curve(sc, 1)
+    with pytest.raises(ValueError, match="refine"):
+        js.with_velocity_curve(sc, 8, refine=0)
 
     # differentiable: R⁺ ∝ the velocity limits here, so d Σ R⁺ / d(scale) = Σ R⁺ at scale 1
     def total(k):
         lim = js.JointLimits(qd=js.Limit(BUMP_LIMITS.qd.lo * k, BUMP_LIMITS.qd.hi * k))
-        return jnp.sum(js.with_velocity_curve(dataclasses.replace(sc, limits=lim), 301).velocity_curve)
+        return jnp.sum(js.with_velocity_curve(dataclasses.replace(sc, limits=lim), 301, refine=4).velocity_curve)
 
     assert float(jax.grad(total)(1.0)) == pytest.approx(float(curve.sum()), rel=1e-10)
 
 
+def test_curve_targets_are_the_least_sampled_bound_ahead_in_each_cell():
+    """``_curve_targets`` against a brute-force reference on random samples: per cell, the
+    least sample strictly ahead of u_{k+1} (both ends included) and, in the cell holding
+    u_{k+1}, the curve interpolated there."""
+    from jaxscale._scaler import _curve_targets
+
+    rng = np.random.default_rng(3)
+    n_cells, k = 12, 5
+    c = rng.uniform(0.1, 2.0, n_cells * k + 1)
+    sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), lookahead_points=4, velocity_curve=jnp.asarray(c),
+                   curve_refine=k)
+    uf, ug = np.linspace(0.0, 1.0, c.size), np.linspace(0.0, 1.0, n_cells + 1)
+    for u_next in rng.uniform(0.0, 1.0, 6):
+        u_last = min(u_next + 0.3, 1.0)
+        pos, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
+        for j in range(n_cells):
+            cell = (uf >= ug[j] - 1e-12) & (uf <= ug[j + 1] + 1e-12) & (uf > u_next)
+            want = c[cell].min() if cell.any() else np.inf
+            if ug[j] <= u_next < ug[j + 1]:
+                want = min(want, np.interp(u_next, uf, c))
+            assert val[j] == pytest.approx(want, rel=1e-12), (u_next, j)
+            assert pos[j] == pytest.approx(max(ug[j], u_next), abs=1e-12)
+            assert bool(on[j]) == bool(ug[j + 1] > u_next and ug[j] <= u_last)
+
+
 def test_velocity_curve_lets_the_lookahead_brake_for_a_narrow_dip():
-    """R⁺ dips from 1 to 0.09 within ~0.002 of u = 0.5. The preview points (up to
-    u̇·τ·31/256 ≈ 0.06 apart far ahead) step over it until it is too near to brake for
-    with q̈ ≤ 6: q̇₁ runs several times over its limit (measured: 6.4×). With the
-    512-point velocity curve (grid spacing 0.002) every limit is met, re-checked by finite
-    differences of the sampled q."""
-    sc = js.Scaler(BUMP, BUMP_LIMITS, dt=1e-3, lookahead_points=16)
+    """R⁺ dips from 1 to 0.09 within ~0.0004 of u = 0.5, a fifth of a cell of the 512-point
+    velocity curve. With one sample per cell the dip falls between the samples, and the
+    preview points (up to u̇·τ·31/256 ≈ 0.06 apart far ahead) step over it until it is too
+    near to brake for with q̈ ≤ 6: q̇₁ runs 3× over its limit, as without the curve
+    (measured: 2.998 both). With 8 samples per cell (the default) every limit is met,
+    re-checked by finite differences of the sampled q; so too for the same dip five times
+    wider."""
+    sc = js.Scaler(NARROW_BUMP, BUMP_LIMITS, dt=1e-3, lookahead_points=16)
     law = js.constant_speed(0.9)
-    tr = scale_jit(sc, law, 3000)
+    tr = scale_jit(js.with_velocity_curve(sc, 512, refine=1), law, 3000)
     dq = np.diff(np.asarray(tr.samples.q)[:, 0]) / 1e-3
-    assert np.max(dq) > 1.5, np.max(dq)  # without the curve: far over the limit of 1
-    tr = scale_jit(js.with_velocity_curve(sc, 512), law, 3000)
-    s = tr.samples
-    assert bool(s.done[-1]) and not bool(tr.any_empty)
-    n = int(np.argmax(np.asarray(s.done))) + 1
-    check_limits_by_finite_differences(s, BUMP_LIMITS, 1e-3, n, rtol=3e-3)
+    assert np.max(dq) > 1.5, np.max(dq)  # one sample per cell: far over the limit of 1
+    for path in (NARROW_BUMP, BUMP):
+        tr = scale_jit(js.with_velocity_curve(dataclasses.replace(sc, path=path), 512), law, 3000)
+        s = tr.samples
+        assert bool(s.done[-1]) and not bool(tr.any_empty)
+        n = int(np.argmax(np.asarray(s.done))) + 1
+        check_limits_by_finite_differences(s, BUMP_LIMITS, 1e-3, n, rtol=3e-3)
