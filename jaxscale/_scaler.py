@@ -774,18 +774,13 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, 
     ends = lambda x: x[:_RAMP_POINTS]  # noqa: E731
     d_ramp, st_ramp = jax.tree.map(ends, d_all), jax.tree.map(ends, st_all)
     r_jerk = jax.vmap(jerk_at)(d_ramp, st_ramp, v_ramp, a_ramp)
-    # velocity and S⁺ at the 3 points inside the ramp; at its end the jerk only
-    inner = lambda x: x[:_RAMP_POINTS - 1]  # noqa: E731
-    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(jax.tree.map(inner, d_ramp), jax.tree.map(inner, st_ramp))
-    if watch is not None:  # S⁺ at the watch point (at the peak speed, as inside the ramp)
-        last = lambda x: x[-1]  # noqa: E731
-        iv_w = _acc_interval(scaler, jax.tree.map(last, d_all), v_peak, jax.tree.map(last, st_all))
-        r_hi = jnp.concatenate([r_hi, iv_w.hi[None]])
-        r_empty = jnp.concatenate([r_empty, (iv_w.empty | ~live)[None]])
-        r_jhi = jnp.concatenate([r_jhi, iv_w.joint_hi[None]])
-        u_ramp = jnp.concatenate([inner(u_ramp), u_ramp[-1:]])
-    else:
-        u_ramp = inner(u_ramp)
+    # velocity and S⁺ at the 3 points inside the ramp (and S⁺ at the watch point, at the peak
+    # speed as inside the ramp); at its end the jerk only
+    inner = lambda x: jnp.concatenate([x[:_RAMP_POINTS - 1], x[_RAMP_POINTS:]])  # noqa: E731
+    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(jax.tree.map(inner, d_all), jax.tree.map(inner, st_all))
+    u_ramp = inner(u_ramp)
+    if watch is not None:
+        w_ramp, r_empty = w_ramp[:-1], r_empty.at[-1].set(r_empty[-1] | ~live)
     w_ramp = jnp.min(w_ramp)
     rj = report.ramp_jerk
     inside = jnp.max(jnp.where(r_jerk.empty, -jnp.inf, r_jerk.lo))
