@@ -869,7 +869,11 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, 
     # by the ramp jerk over the time to reach the point before it (seed-16 case 41162: a knot
     # 0.0056–0.0127 ahead, between points 2 and 3, raised S⁻ from −2.2 to −1.0; seen by point
     # 2 only 7 periods before the knot, ü could not be raised in time, q⃛ 1.2 % over).
-    reach = jnp.concatenate([reach[:1], jnp.maximum(reach[:-1], 0.0)])
+    # Point 0 lies at u + s₀, behind u_{k+1} when s₀ = 0: its reach is negative, and a negative
+    # slack moved S⁻ there above the point's own value (seed-21 case 57 of the Panda suite:
+    # U⁺ ≈ 800 raised S⁻ to 0 while R⁺ fell below u̇; braking was blocked, the interval
+    # emptied at a joint reversal and q̈ went 46 % of its range over). Reach is never negative.
+    reach = jnp.maximum(jnp.concatenate([reach[:1], reach[:-1]]), 0.0)
     slack = safety * reach
     ok = ~s_empty & (scaler.jerk_margin >= 0)
     cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)

@@ -278,3 +278,28 @@ def test_velocity_curve_lets_the_lookahead_brake_for_a_narrow_dip():
         assert bool(s.done[-1]) and not bool(tr.any_empty)
         n = int(np.argmax(np.asarray(s.done))) + 1
         check_limits_by_finite_differences(s, BUMP_LIMITS, 1e-3, n, rtol=3e-3)
+
+
+def _line(u, p):
+    return p["q0"] + u * p["dq"]
+
+
+def test_lookahead_anticipation_does_not_block_braking_behind_the_next_sample():
+    """A straight joint line (f'' = 0), kinematic rows: the acceleration interval is the same
+    at every preview point, so the look-ahead's anticipation must leave S⁻ where it is. With
+    ü ≤ 0 the ramp is empty (s₀ = 0) and preview point 0 lies at u, behind u_{k+1}; a large
+    jerk authority U⁺ once turned its negative reach into a cap that raised S⁻ to 0 (the
+    Panda property suite's seed-21 case 57: braking was blocked while R⁺ fell below u̇)."""
+    path = js.Path(_line, {"q0": jnp.asarray([0.1, -0.2]), "dq": jnp.asarray([0.6, 0.3])}, 1.0)
+    lim = js.JointLimits(qd=js.limit([-2.0, -2.0], [2.0, 2.0]), qdd=js.limit([-4.0, -4.0], [5.0, 5.0]),
+                         qddd=js.limit([-1e5, -1e5], [1e5, 1e5]))
+
+    def bounds(points):
+        sc = js.Scaler(path, lim, dt=1e-3, lookahead_points=points)
+        return jax.jit(jax.vmap(lambda du, ddu: js.estimate_bounds(sc, jnp.asarray(0.3), du, ddu)[0].bounds))(
+            jnp.asarray([0.5, 0.5, 1.0]), jnp.asarray([0.0, -1.0, -2.0]))
+
+    with_la, without = bounds(16), bounds(0)
+    # S⁻ = q̈⁻/f'₀ = −4/0.6 on the line, at every point and speed
+    np.testing.assert_allclose(np.asarray(without.ddu_min), -4.0 / 0.6, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(with_la.ddu_min), np.asarray(without.ddu_min), rtol=1e-9)
