@@ -10,8 +10,9 @@ friction removed from both, since TOPP-RA's torque constraint takes τ = a·s̈ 
 
 Limit sets: "va" (q̇, q̈), "vt" (q̇, τ), "all" (q̇, q̈, q⃛, τ, τ̇). jaxscale in minimum-time use:
 reference u_d = u_end from t = 0 (far ahead), the filter shapes the motion; in "va" and "vt"
-its jerk limit is set to 100× the real one so that it does not bind. TOPP-RA in "all" gets
-q̇, q̈, τ (it cannot limit jerk or torque rate).
+its jerk limit is set to 100× the real one so that it does not bind. jaxscale's scaler has
+its 512-point velocity curve (``--curve``; the property suite's setting). TOPP-RA in "all"
+gets q̇, q̈, τ (it cannot limit jerk or torque rate).
 
 Every output is re-checked outside the method: sampled at 1 kHz (TOPP-RA's spline at
 10 kHz, 10× denser), q̇, q̈ from the method's own derivatives, q⃛ and τ̇ by finite differences,
@@ -164,13 +165,16 @@ def run_toppra(path: js.Path, prob: dict, which: str, grid: int):
 
 
 SAFETY = 1.0
+CURVE = 512  # points of the velocity curve (js.with_velocity_curve), as in the property suite; 0: none
 
 
 def make_scaler(path, prob, which, margin):
+    """One path's scaler (its velocity curve built here: call it per path, inside vmap for a batch)."""
     lim = subset(prob["limits"], which)
     robot = prob["robot"] if lim.tau is not None else None
-    return js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16, lookahead_safety=SAFETY,
-                     feasibility_margin=margin)
+    sc = js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16, lookahead_safety=SAFETY,
+                   feasibility_margin=margin)
+    return js.with_velocity_curve(sc, CURVE) if CURVE else sc
 
 
 def run_jaxscale(path, prob, which, n_steps, margin):
@@ -189,7 +193,7 @@ def run_jaxscale(path, prob, which, n_steps, margin):
 
 
 def throughput(prob, which, batch, n_steps, repeats):
-    """paths/s of ``scale_batch`` on ``batch`` copies of the problem's paths (axes/waypoints jittered)."""
+    """paths/s of the vmapped ``scale`` on ``batch`` copies of the problem's paths (axes/waypoints jittered)."""
     base = prob["paths"]
     rng = np.random.default_rng(1)
     if prob["name"] == "rp":
@@ -199,21 +203,22 @@ def throughput(prob, which, batch, n_steps, repeats):
         paths = [js.Path(p.fn, jax.tree.map(lambda x: x * (1 + 0.01 * rng.standard_normal()), p.params), p.u_end)
                  for p in paths]
     stacked = js.stack_paths(paths)
-    sc = make_scaler(stacked, prob, which, 0.1)
     law = js.constant_speed(0.0, u0=float(base[0].u_end))
-    axes = (js.batch_axes(sc, "path"), None)
+    # each path's scaler, velocity curve included, is built inside the timed program
+    fn = jax.jit(jax.vmap(lambda p: js.scale(make_scaler(p, prob, which, 0.1), law, n_steps).traversal_time))
     t0 = time.perf_counter()
-    jax.block_until_ready(js.scale_batch(sc, law, n_steps, in_axes=axes).traversal_time)
+    jax.block_until_ready(fn(stacked))
     compile_s = time.perf_counter() - t0
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        jax.block_until_ready(js.scale_batch(sc, law, n_steps, in_axes=axes).traversal_time)
+        jax.block_until_ready(fn(stacked))
         times.append(time.perf_counter() - t0)
     return batch / statistics.median(times), compile_s
 
 
 def main() -> None:
+    global SAFETY, CURVE
     ap = argparse.ArgumentParser()
     ap.add_argument("--panda-paths", type=int, default=3)
     ap.add_argument("--grid", type=int, default=100)
@@ -223,11 +228,11 @@ def main() -> None:
     ap.add_argument("--problems", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--skip-quality", action="store_true")
     ap.add_argument("--safety", type=float, default=1.0, help="Scaler.lookahead_safety")
+    ap.add_argument("--curve", type=int, default=CURVE, help="points of the velocity curve; 0: none")
     a = ap.parse_args()
-    global SAFETY
-    SAFETY = a.safety
+    SAFETY, CURVE = a.safety, a.curve
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, toppra grid N = {a.grid}, "
-          f"look-ahead safety {a.safety}, feasibility margin {a.margin}")
+          f"look-ahead safety {a.safety}, feasibility margin {a.margin}, velocity curve {a.curve}")
     probs = [p for p in problems(a.panda_paths) if p["name"] in a.problems]
     keys = ("qd", "qdd", "qddd", "tau", "taud")
     if not a.skip_quality:
