@@ -8,7 +8,7 @@ Format (docs/problem_format.md)::
      "time_law": {"kind": "constant_speed", "speed": 0.5} | {"kind": "paper"}
                | {"kind": "double_s", "distance": 1, "v_max": 1, "a_max": 5, "j_max": 50},
      "limits": {"qd": [[lo, ...], [hi, ...]], "qdd": ..., "qddd": ..., "tau": ..., "taud": ...},
-     "dt": 0.001, "duration": 8.0, "lookahead_points": 16}
+     "dt": 0.001, "duration": 8.0, "lookahead_points": 16, "velocity_curve": 512}
 """
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-TOP_KEYS = {"robot", "path", "time_law", "limits", "dt", "duration", "lookahead_points"}
+TOP_KEYS = {"robot", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
+# points of the look-ahead's velocity curve when the file does not say (as the property suite)
+VELOCITY_CURVE = 512
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
 
 
@@ -115,7 +117,14 @@ def build(problem: dict):
     la = problem.get("lookahead_points", 16)
     if isinstance(la, bool) or not isinstance(la, int) or la < 0:
         raise ProblemError(f"lookahead_points: expected an integer >= 0, got {la!r}")
+    vc = problem.get("velocity_curve", VELOCITY_CURVE if la > 0 else 0)
+    if isinstance(vc, bool) or not isinstance(vc, int) or vc < 0 or vc == 1:
+        raise ProblemError(f"velocity_curve: expected 0 (none) or an integer >= 2 (points), got {vc!r}")
+    if vc and not la:
+        raise ProblemError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0 or velocity_curve 0")
     scaler = _scaler.Scaler(path, _bounds.JointLimits(**lims), dt=dt, robot=robot, lookahead_points=la)
+    if vc:
+        scaler = _scaler.with_velocity_curve(scaler, vc)
     return scaler, law, int(math.ceil(duration / dt)), dt
 
 
@@ -144,4 +153,8 @@ def run_file(src: str, out: str) -> dict:
     if not all(np.all(np.isfinite(v)) for v in data.values() if v.dtype.kind == "f"):
         raise ProblemError("result: non-finite values in the scaled trajectory")
     np.savez(out, **data)
-    return {"steps": end, "traversal_time": float(tr.traversal_time), "reached_end": bool(done.size)}
+    # samples whose velocity / acceleration / jerk interval was empty (js.diagnose says when, which
+    # joint and limit) and with a non-finite reference or bound: 0 unless the limits are infeasible
+    return {"steps": end, "traversal_time": float(tr.traversal_time), "reached_end": bool(done.size),
+            "empty_intervals": int(np.count_nonzero(np.any(data["empty"], axis=-1))),
+            "bad_samples": int(np.count_nonzero(np.any(s.bad[:end], axis=-1)))}

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from jaxscale import cli
+from jaxscale import _problem, cli
 
 GOOD = {
     "path": {"kind": "spline", "waypoints": [[0.1, 0.2], [0.3, 0.1], [0.6, 0.4]]},
@@ -34,6 +34,17 @@ def test_scale_writes_npz_with_the_documented_arrays(tmp_path):
     assert z["u"][-1] == pytest.approx(1.0, abs=1e-6)
     assert np.max(np.abs(z["dq"])) <= 1.0 + 1e-9
     np.testing.assert_allclose(np.diff(z["t"]), 0.001)
+    assert not np.any(z["empty"])
+
+
+def test_problem_builds_the_velocity_curve_with_the_lookahead():
+    # default: the look-ahead (16 points) with the 512-point curve, 8 samples per cell
+    scaler = _problem.build(GOOD)[0]
+    assert scaler.lookahead_points == 16
+    assert scaler.velocity_curve.shape == (511 * 8 + 1,) and scaler.curve_refine == 8
+    assert _problem.build({**GOOD, "velocity_curve": 33})[0].velocity_curve.shape == (32 * 8 + 1,)
+    assert _problem.build({**GOOD, "velocity_curve": 0})[0].velocity_curve is None
+    assert _problem.build({**GOOD, "lookahead_points": 0})[0].velocity_curve is None
 
 
 @pytest.mark.parametrize("change, key", [
@@ -46,6 +57,11 @@ def test_scale_writes_npz_with_the_documented_arrays(tmp_path):
     ({"time_law": {"kind": "constant_speed", "speed": -2}}, "speed"),
     ({"path": {"kind": "circle"}}, "path.kind"),
     ({"limits": {"tau": [[-1, -1], [1, 1]]}}, "need a robot"),
+    ({"velocity_curve": 1}, "velocity_curve"),
+    ({"velocity_curve": -3}, "velocity_curve"),
+    ({"velocity_curve": 2.5}, "velocity_curve"),
+    ({"velocity_curve": True}, "velocity_curve"),
+    ({"velocity_curve": 64, "lookahead_points": 0}, "velocity_curve"),
 ])
 def test_bad_problem_names_the_key_and_writes_nothing(tmp_path, capsys, change, key):
     out = tmp_path / "out.npz"
