@@ -618,11 +618,17 @@ def _curve_targets(scaler: Scaler, u_next, u_last):
     u_{k+1}, R⁺ interpolated there —, active). With one sample per cell: the smaller end."""
     c, k = scaler.velocity_curve, scaler.curve_refine
     uf = _curve_grid(scaler, c.shape[-1], c.dtype)
-    ahead = jnp.where(uf > u_next, c, jnp.inf)
-    cells = jnp.minimum(jnp.min(ahead[:-1].reshape(-1, k), axis=1), ahead[k::k])
     ug = uf[::k]
+    # A cell wholly ahead of u_{k+1} targets its least sample (independent of the state: in
+    # a scan XLA computes it once); only the cell holding u_{k+1} is masked, on its k + 1
+    # samples, and takes R⁺ interpolated at u_{k+1} (the same pair of samples as on the
+    # whole grid). Cells behind u_{k+1} are not active.
+    cells = jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
+    j = jnp.sum(ug[1:-1] <= u_next) * k  # first sample of the cell holding u_{k+1} (or the last cell)
+    uc, cc = lax.dynamic_slice_in_dim(uf, j, k + 1), lax.dynamic_slice_in_dim(c, j, k + 1)
+    mine = jnp.minimum(jnp.min(jnp.where(uc > u_next, cc, jnp.inf)), jnp.interp(u_next, uc, cc))
     here = (ug[:-1] <= u_next) & (ug[1:] > u_next)
-    cells = jnp.where(here, jnp.minimum(cells, jnp.interp(u_next, uf, c)), cells)
+    cells = jnp.where(here, mine, cells)
     active = (ug[1:] > u_next) & (ug[:-1] <= u_last)
     return jnp.maximum(ug[:-1], u_next), cells, active
 
@@ -660,23 +666,30 @@ def _brake_speed(w, delta, A, J):
     return w + jnp.where(plateau, x_plateau, jnp.maximum(y, 0.0) ** 2)
 
 
+@jax.custom_jvp
 def _max_speed_to_brake(w, delta, A, J):
     """Largest v with _brake_distance(v, w) ≤ delta (:func:`_brake_speed`; the distance is
     monotone in v).
 
-    The value is computed on stop-gradient values; the gradient is the implicit one of
-    D(v, w; A, J) = delta at the root (one Newton step that leaves the value unchanged), and
-    dv = dw where the root is v = w (delta = 0, where D's derivative in v is infinite).
+    Its derivative (the rule below) is the implicit one of D(v, w; A, J) = delta at the
+    root, and dv = dw where the root is v = w (delta = 0, where D's derivative in v is
+    infinite). A custom rule, so that the value alone (no derivative asked) costs only the
+    closed form.
     """
-    sg = lax.stop_gradient
-    w0, d0, A0, J0 = sg(w), sg(delta), sg(A), sg(J)
-    v0 = _brake_speed(w0, d0, A0, J0)
-    active = v0 - w0 > 1e-9 * jnp.maximum(1.0, w0)
-    v_eval = jnp.where(active, v0, w0 + 1.0)  # keeps D's derivatives finite where unused
-    g = _brake_distance(v_eval, w, A, J) - delta
-    _, g_v = jax.jvp(lambda v: _brake_distance(v, w0, A0, J0), (v_eval,), (jnp.ones_like(v_eval),))
-    newton = v0 - (g - sg(g)) / jnp.where(active, g_v, 1.0)
-    return jnp.where(active, newton, v0 + (w - w0))
+    return _brake_speed(w, delta, A, J)
+
+
+@_max_speed_to_brake.defjvp
+def _max_speed_to_brake_jvp(primals, tangents):
+    w, delta, A, J = primals
+    dw, d_delta, dA, dJ = tangents
+    v = _brake_speed(w, delta, A, J)
+    active = v - w > 1e-9 * jnp.maximum(1.0, w)
+    v_eval = jnp.where(active, v, w + 1.0)  # keeps D's derivatives finite where unused
+    _, d_rest = jax.jvp(lambda w_, A_, J_: _brake_distance(v_eval, w_, A_, J_), (w, A, J), (dw, dA, dJ))
+    _, d_v = jax.jvp(lambda v_: _brake_distance(v_, w, A, J), (v_eval,), (jnp.ones_like(v_eval),))
+    dv = (d_delta - d_rest) / jnp.where(active, d_v, 1.0)
+    return v, jnp.where(active, dv, jnp.broadcast_to(dw, jnp.shape(dv)))
 
 
 def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, watch=None) -> BoundsReport:
@@ -837,7 +850,7 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, 
     curve = scaler.velocity_curve is not None
     if curve:  # the grid segments in the horizon, each with the authority of the preview points before it
         pos, w_g, on = _curve_targets(scaler, u_next, ui[-1])
-        idx = jnp.clip(jnp.searchsorted(ui, pos), 0, n)
+        idx = jnp.clip(jnp.searchsorted(ui, pos, method="compare_all"), 0, n)
         d_g = jnp.where(on, jnp.maximum(pos - u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
         w_g = jnp.where(on, jnp.maximum(w_g, 0.0), 1.0)
     v = jnp.zeros_like(du)

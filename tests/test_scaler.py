@@ -195,6 +195,38 @@ def test_closed_form_braking_speed_solves_the_braking_distance():
     np.testing.assert_allclose(v32, lo, rtol=2e-6, atol=1e-6)
 
 
+def test_max_speed_to_brake_derivatives_match_central_differences():
+    """The custom derivative rule of _max_speed_to_brake (implicit function of the braking
+    distance; dv = dw where δ = 0), forward and reverse, against central differences of the
+    closed form in each argument; its value is the closed form's."""
+    from jaxscale._scaler import _brake_speed, _max_speed_to_brake
+
+    rng = np.random.default_rng(1)
+    n = 500
+    w, A, J = rng.uniform(0, 2, n), 10 ** rng.uniform(-0.5, 1.5, n), 10 ** rng.uniform(0.5, 3, n)
+    delta = rng.uniform(1e-3, 0.5, n) * (np.arange(n) % 5 != 0)  # every fifth: δ = 0, v = w
+    args = [jnp.asarray(x) for x in (w, delta, A, J)]
+    np.testing.assert_array_equal(_max_speed_to_brake(*args), _brake_speed(*args))
+    h = 1e-6
+    for i in range(4):
+        fwd = jax.vmap(lambda *a, i=i: jax.jvp(lambda x: _max_speed_to_brake(*a[:i], x, *a[i + 1:]),
+                                               (a[i],), (jnp.ones_like(a[i]),))[1])(*args)
+        rev = jax.vmap(jax.grad(_max_speed_to_brake, argnums=i))(*args)
+        np.testing.assert_allclose(rev, fwd, rtol=1e-12, atol=1e-14)
+        if i == 1:  # at δ = 0 the root v = w is not differentiable in δ (infinite slope)
+            ok = delta > 0
+        else:
+            ok = np.ones(n, bool)
+        up, dn = list(args), list(args)
+        up[i], dn[i] = args[i] + h, jnp.maximum(args[i] - h, 0.0)
+        fd = (_brake_speed(*up) - _brake_speed(*dn)) / (up[i] - dn[i])
+        np.testing.assert_allclose(np.asarray(fwd)[ok], np.asarray(fd)[ok], rtol=1e-4, atol=1e-6)
+        if i == 0:
+            np.testing.assert_array_equal(np.asarray(fwd)[delta == 0], 1.0)  # v = w: dv = dw
+        elif i != 1:
+            np.testing.assert_array_equal(np.asarray(fwd)[delta == 0], 0.0)
+
+
 def _bump(u, p):
     """A 2-joint path whose first joint speeds up sharply near u = 0.5: f'₁ = 1 + (a/w)·sech²."""
     return jnp.stack([u + p["a"] * jnp.tanh((u - 0.5) / p["w"]), 0.3 * u])
