@@ -2,7 +2,8 @@
 
 Format (docs/problem_format.md)::
 
-    {"robot": "rp" | "path/to/model.xml",          (optional: kinematic rows only)
+    {"robot": "rp" | "panda7" | "path/to/model.xml", (optional: kinematic rows only)
+     "dynamics": "rnea" | "rnea_compact" | "mjx",     (optional, with a robot)
      "path": {"kind": "spline", "waypoints": [[...], ...]}
            | {"kind": "rp_ellipse", "a": 0.4, "b": 0.8} | {"kind": "thesis2"} | {"kind": "thesis3"},
      "time_law": {"kind": "constant_speed", "speed": 0.5} | {"kind": "paper"}
@@ -20,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-TOP_KEYS = {"robot", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
+TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
 VELOCITY_CURVE = 512
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
@@ -105,9 +106,14 @@ def build(problem: dict):
         except ValueError as err:
             raise ProblemError(f"limits.{k}: {err}") from err
     robot = None
+    dynamics = problem.get("dynamics", "rnea")
+    if dynamics not in ("rnea", "rnea_compact", "mjx"):
+        raise ProblemError(f"dynamics: expected 'rnea', 'rnea_compact' or 'mjx', got {dynamics!r}")
+    if "dynamics" in problem and "robot" not in problem:
+        raise ProblemError("dynamics: needs a robot")
     if "robot" in problem:
         try:
-            robot = _robot.load_robot(problem["robot"])
+            robot = _robot.load_robot(problem["robot"], dynamics=dynamics)
         except ValueError as err:
             raise ProblemError(f"robot: {err}") from err
         if robot.n_dof != n_joints:

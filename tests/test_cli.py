@@ -47,6 +47,20 @@ def test_problem_builds_the_velocity_curve_with_the_lookahead():
     assert _problem.build({**GOOD, "lookahead_points": 0})[0].velocity_curve is None
 
 
+def test_problem_dynamics_key_picks_the_robot_dynamics():
+    # same model, three implementations: the torque rows agree at a state
+    import jax.numpy as jnp
+
+    taus = []
+    for dyn in ("rnea", "rnea_compact", "mjx"):
+        robot = _problem.build({**GOOD, "robot": "rp", "dynamics": dyn, "lookahead_points": 0})[0].robot
+        assert robot.dynamics == dyn
+        q, dq, ddq = jnp.asarray([0.3, 0.5]), jnp.asarray([0.4, -0.2]), jnp.asarray([1.0, 2.0])
+        taus.append(np.asarray(robot.inverse_dynamics(q, dq, ddq)))
+    np.testing.assert_allclose(taus[1], taus[0], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(taus[2], taus[0], rtol=1e-9, atol=1e-10)
+
+
 @pytest.mark.parametrize("change, key", [
     ({"robot": "no_such_robot"}, "robot"),
     ({"limits": {"qd": [[-1, -1, -1], [1, 1, 1]]}}, "limits.qd"),
@@ -57,6 +71,8 @@ def test_problem_builds_the_velocity_curve_with_the_lookahead():
     ({"time_law": {"kind": "constant_speed", "speed": -2}}, "speed"),
     ({"path": {"kind": "circle"}}, "path.kind"),
     ({"limits": {"tau": [[-1, -1], [1, 1]]}}, "need a robot"),
+    ({"robot": "rp", "dynamics": "featherstone"}, "dynamics"),
+    ({"dynamics": "mjx"}, "dynamics"),
     ({"velocity_curve": 1}, "velocity_curve"),
     ({"velocity_curve": -3}, "velocity_curve"),
     ({"velocity_curve": 2.5}, "velocity_curve"),
