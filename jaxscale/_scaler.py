@@ -622,13 +622,13 @@ def _curve_targets(scaler: Scaler, u_next, u_last):
     # A cell wholly ahead of u_{k+1} targets its least sample (independent of the state: in
     # a scan XLA computes it once); only the cell holding u_{k+1} is masked, on its k + 1
     # samples, and takes R⁺ interpolated at u_{k+1} (the same pair of samples as on the
-    # whole grid). Cells behind u_{k+1} are not active.
+    # whole grid). Cells wholly behind u_{k+1} have no sample ahead: +inf (and not active).
     cells = jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
     j = jnp.sum(ug[1:-1] <= u_next) * k  # first sample of the cell holding u_{k+1} (or the last cell)
     uc, cc = lax.dynamic_slice_in_dim(uf, j, k + 1), lax.dynamic_slice_in_dim(c, j, k + 1)
     mine = jnp.minimum(jnp.min(jnp.where(uc > u_next, cc, jnp.inf)), jnp.interp(u_next, uc, cc))
     here = (ug[:-1] <= u_next) & (ug[1:] > u_next)
-    cells = jnp.where(here, mine, cells)
+    cells = jnp.where(here, mine, jnp.where(ug[1:] > u_next, cells, jnp.inf))
     active = (ug[1:] > u_next) & (ug[:-1] <= u_last)
     return jnp.maximum(ug[:-1], u_next), cells, active
 
