@@ -619,8 +619,8 @@ def _curve_targets(scaler: Scaler, u_next, u_last):
     c, k = scaler.velocity_curve, scaler.curve_refine
     uf = _curve_grid(scaler, c.shape[-1], c.dtype)
     ug = uf[::k]
-    # A cell wholly ahead of u_{k+1} targets its least sample (independent of the state: in
-    # a scan XLA computes it once); only the cell holding u_{k+1} is masked, on its k + 1
+    # A cell wholly ahead of u_{k+1} targets its least sample (independent of the state);
+    # only the cell holding u_{k+1} is masked, on its k + 1
     # samples, and takes R⁺ interpolated at u_{k+1} (the same pair of samples as on the
     # whole grid). Cells wholly behind u_{k+1} have no sample ahead: +inf (and not active).
     cells = jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
