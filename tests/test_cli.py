@@ -53,3 +53,36 @@ def test_problem_dynamics_key_picks_the_robot_dynamics():
     for dyn in ("rnea", "rnea_compact", "mjx"):
         robot = _problem.build({**GOOD, "robot": "rp", "dynamics": dyn, "lookahead_points": 0})[0].robot
         assert robot.dynamics == dyn
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"robot": "no_such_robot"}, "robot"),
+    ({"limits": {"qd": [[-1, -1, -1], [1, 1, 1]]}}, "limits.qd"),
+    ({"limits": {"qdd": [[1, 1], [-1, -1]]}}, "limits.qdd"),
+    ({"limits": {"qddd": [[float("nan"), -1], [1, 1]]}}, "limits.qddd"),
+    ({"dt": -1.0}, "dt"),
+    ({"colour": "red"}, "colour"),
+    ({"time_law": {"kind": "constant_speed", "speed": -2}}, "speed"),
+    ({"path": {"kind": "circle"}}, "path.kind"),
+    ({"limits": {"tau": [[-1, -1], [1, 1]]}}, "need a robot"),
+    ({"robot": "rp", "dynamics": "featherstone"}, "dynamics"),
+    ({"dynamics": "mjx"}, "dynamics"),
+    ({"velocity_curve": 1}, "velocity_curve"),
+    ({"velocity_curve": -3}, "velocity_curve"),
+    ({"velocity_curve": 2.5}, "velocity_curve"),
+    ({"velocity_curve": True}, "velocity_curve"),
+    ({"velocity_curve": 64, "lookahead_points": 0}, "velocity_curve"),
+])
+def test_bad_problem_names_the_key_and_writes_nothing(tmp_path, capsys, change, key):
+    out = tmp_path / "out.npz"
+    problem = {**GOOD, **change}
+    assert cli.main(["scale", str(_write(tmp_path, problem)), "-o", str(out)]) == 2
+    assert key in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_model_prints_the_builtin_path(capsys):
+    assert cli.main(["model", "rp"]) == 0
+    path = capsys.readouterr().out.strip()
+    assert path.endswith("rp.xml")
+    assert cli.main(["model", "nope"]) == 2
