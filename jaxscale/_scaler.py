@@ -620,9 +620,9 @@ def _curve_targets(scaler: Scaler, u_next, u_last):
     uf = _curve_grid(scaler, c.shape[-1], c.dtype)
     ug = uf[::k]
     # A cell wholly ahead of u_{k+1} targets its least sample (independent of the state);
-    # only the cell holding u_{k+1} is masked, on its k + 1
-    # samples, and takes R⁺ interpolated at u_{k+1} (the same pair of samples as on the
-    # whole grid). Cells wholly behind u_{k+1} have no sample ahead: +inf (and not active).
+    # only the cell holding u_{k+1} is masked, on its k + 1 samples, and takes R⁺
+    # interpolated at u_{k+1} (the same pair of samples as on the whole grid). Cells wholly
+    # behind u_{k+1} have no sample ahead: +inf (and not active).
     cells = jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
     j = jnp.sum(ug[1:-1] <= u_next) * k  # first sample of the cell holding u_{k+1} (or the last cell)
     uc, cc = lax.dynamic_slice_in_dim(uf, j, k + 1), lax.dynamic_slice_in_dim(c, j, k + 1)
