@@ -107,8 +107,8 @@ def build(problem: dict):
             raise ProblemError(f"limits.{k}: {err}") from err
     robot = None
     dynamics = problem.get("dynamics", "rnea")
-    if dynamics not in ("rnea", "rnea_compact", "mjx"):
-        raise ProblemError(f"dynamics: expected 'rnea', 'rnea_compact' or 'mjx', got {dynamics!r}")
+    if dynamics not in _robot.DYNAMICS:
+        raise ProblemError(f"dynamics: expected one of {list(_robot.DYNAMICS)}, got {dynamics!r}")
     if "dynamics" in problem and "robot" not in problem:
         raise ProblemError("dynamics: needs a robot")
     if "robot" in problem:

@@ -109,6 +109,7 @@ jax.tree_util.register_dataclass(
 
 
 _RNEA = {"rnea": _rnea.inverse, "rnea_compact": _rnea.inverse_compact}
+DYNAMICS = (*_RNEA, "mjx")  # the values of load_robot(..., dynamics=)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -299,7 +300,7 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "
     ``"rnea_compact"`` (the same pass as array operations over the bodies: compiles several
     times faster for arms of many bodies, runs slower batched) or ``"mjx"`` (``mjx.inverse``).
     """
-    if dynamics not in (*_RNEA, "mjx"):
+    if dynamics not in DYNAMICS:
         raise ValueError(f"dynamics: must be 'rnea', 'rnea_compact' or 'mjx', got {dynamics!r}")
     m = _parse(str(mjcf))
     ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
