@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
+from jax.experimental import checkify
 
 from ._bounds import Kind
 
@@ -73,3 +75,69 @@ def diagnose(trajectory) -> list[Event]:
                                 (_kind(kind[a, 2 * lev]), int(joint[a, 2 * lev])),
                                 (_kind(kind[a, 2 * lev + 1]), int(joint[a, 2 * lev + 1])), gap, ACTION[lev]))
     return sorted(events, key=lambda ev: ev.t_first)
+
+
+# --- checkify: the same flags as run-time errors, where the user asks for them ----------
+
+def _first_check(mask, t, msg: str, **fmt) -> None:
+    """``checkify.check`` that ``mask`` (runs × samples) is all False; the message gets the
+    run index, the time and ``fmt`` (arrays of the same shape) at the first True sample."""
+    flat = jnp.reshape(mask, (-1,))
+    i = jnp.argmax(flat)
+    n = mask.shape[-1]
+    at = {k: jnp.reshape(v, (-1,))[i] for k, v in fmt.items()}
+    checkify.check(~jnp.any(flat), msg, run=i // n, t=jnp.reshape(t, (-1,))[i], **at)
+
+
+def check_trajectory(trajectory, *, allow_empty: bool = False, require_finished: bool = False) -> None:
+    """Turn a :class:`~jaxscale.Trajectory`'s flags into ``jax.experimental.checkify`` errors.
+
+    Call it inside a function you transform with ``checkify.checkify`` (jit and vmap
+    compose); ``err.throw()`` then raises on the first offending sample, naming the run (the
+    flat index over any batch axes in front of time), the time and what went wrong:
+
+    - a non-finite reference u_d (``Sample.bad[0]``; the scaler stopped at u),
+    - a non-finite bound (``Sample.bad[1]``),
+    - a non-finite u, its derivatives or q and its derivatives (never expected: a bug),
+    - unless ``allow_empty``, an empty velocity, acceleration or jerk interval while moving,
+      with the binding :class:`~jaxscale.Kind` and joint of both bounds
+      (:func:`diagnose` lists every event of an unbatched run),
+    - with ``require_finished``, a run that did not reach the path end.
+
+    Without checkify the flags stay in the trajectory: ``any_bad``, ``any_empty``,
+    ``traversal_time`` (inf if unfinished).
+    """
+    s = trajectory.samples
+    t = jnp.asarray(s.t)
+    n = t.shape[-1]
+    runs = lambda x, *tail: jnp.reshape(jnp.asarray(x), (-1, n, *tail))  # noqa: E731
+    t2 = runs(t)
+    bad = runs(s.bad, 2)
+    _first_check(bad[..., 0], t2, "non-finite reference u_d in run {run} at t = {t} s (the scaler stopped at u)")
+    _first_check(bad[..., 1], t2, "non-finite bound in run {run} at t = {t} s")
+    finite = jnp.ones(t2.shape, bool)
+    for x in (s.u, s.du, s.ddu, s.dddu):
+        finite &= jnp.isfinite(runs(x))
+    for x in (s.q, s.dq, s.ddq, s.dddq):
+        finite &= jnp.all(jnp.isfinite(runs(x, jnp.shape(x)[-1])), axis=-1)
+    _first_check(~finite, t2, "non-finite u or q (or a derivative) in run {run} at t = {t} s")
+    if not allow_empty:
+        moving = ~runs(s.done)
+        empty = runs(s.empty, 3)
+        b = s.bounds
+        pairs = ((b.du_min, b.du_max), (b.ddu_min, b.ddu_max), (b.dddu_min, b.dddu_max))
+        kind, joint = runs(s.binding.kind, 6), runs(s.binding.joint, 6)
+        for lev, (lo, hi) in enumerate(pairs):
+            sym_lo, sym_hi = _SYMBOL[lev]
+            _first_check(
+                empty[..., lev] & moving, t2,
+                f"{LEVELS[lev]} interval empty in run {{run}} at t = {{t}} s: {sym_lo} > {sym_hi} by {{gap}}; "
+                f"{sym_lo} from limit kind {{kind_lo}} joint {{joint_lo}}, {sym_hi} from kind {{kind_hi}} "
+                f"joint {{joint_hi}} (jaxscale.Kind; joint -1: none); {ACTION[lev]}",
+                gap=runs(lo) - runs(hi), kind_lo=kind[..., 2 * lev], joint_lo=joint[..., 2 * lev],
+                kind_hi=kind[..., 2 * lev + 1], joint_hi=joint[..., 2 * lev + 1])
+    if require_finished:
+        tt = jnp.reshape(jnp.asarray(trajectory.traversal_time), (-1, 1))
+        last = runs(s.u)[:, -1:]
+        _first_check(~jnp.isfinite(tt), t2[:, -1:],
+                     "run {run} did not reach the path end: u = {u} at the last sample, t = {t} s", u=last)

@@ -3,11 +3,13 @@ problems under jit reported in flags with a safe, finite behaviour, infeasibilit
 float32 next to float64."""
 
 import dataclasses
+import re
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from jax.experimental import checkify
 
 import jaxscale as js
 
@@ -131,6 +133,10 @@ def test_unknown_scenario_and_model_names():
     raises(ValueError, "robot", js.load_robot, "nope")
 
 
+def _time_in(info) -> float:
+    return float(re.search(r"at t = ([-+0-9.e]+) s", str(info.value))[1])
+
+
 # --- value problems under jit: flags, safe behaviour, never NaN ------------------------
 
 def test_nan_reference_under_jit_stops_safely_and_is_flagged():
@@ -148,6 +154,10 @@ def test_nan_reference_under_jit_stops_safely_and_is_flagged():
     for x, lim in ((s.dq, LIM.qd), (s.ddq, LIM.qdd), (s.dddq, LIM.qddd)):
         assert np.all(np.asarray(x) <= np.asarray(lim.hi) * (1 + 1e-6))
         assert np.all(np.asarray(x) >= np.asarray(lim.lo) * (1 + 1e-6))
+    # with checkify, the same flag is an error naming the run and the time
+    with pytest.raises(checkify.JaxRuntimeError, match="non-finite reference u_d in run 0 at t = ") as info:
+        checkify.checkify(js.check_trajectory)(tr)[0].throw()
+    assert _time_in(info) == pytest.approx(float(s.t[np.argmax(bad)]))
 
 
 def test_empty_acceleration_interval_is_diagnosed():
@@ -167,12 +177,49 @@ def test_empty_acceleration_interval_is_diagnosed():
     assert ev.upper[0] in ("acceleration", "jerk", "jerk_margin", "feasibility") and ev.upper[1] in (0, 1)
     assert ev.gap > 0 and "brakes" in ev.action and "acceleration interval empty" in str(ev)
     assert np.all(np.isfinite(np.asarray(tr.samples.u)))
+    # checkify: the first event as an error, the same kinds and joints as diagnose's
+    with pytest.raises(checkify.JaxRuntimeError, match="acceleration interval empty in run 0") as info:
+        checkify.checkify(js.check_trajectory)(tr)[0].throw()
+    kinds = {int(k): k.name.lower() for k in js.Kind}
+    msg = str(info.value)
+
+    got = re.search(r"S⁻ from limit kind (-?\d+) joint (-?\d+), S⁺ from kind (-?\d+) joint (-?\d+)", msg)
+    assert got, msg
+    assert (kinds[int(got[1])], int(got[2])) == ev.lower and (kinds[int(got[3])], int(got[4])) == ev.upper
+    assert checkify.checkify(lambda x: js.check_trajectory(x, allow_empty=True))(tr)[0].get() is None
 
 
-def test_consistent_bounds_give_no_event():
-    tr = SCALE(js.Scaler(PATH, LIM, lookahead_points=8), LAW, 1500)
+@pytest.fixture(scope="module")
+def consistent():
+    return SCALE(js.Scaler(PATH, LIM, lookahead_points=8), LAW, 3000)
+
+
+def test_consistent_bounds_give_no_event(consistent):
+    tr = consistent
     assert not bool(tr.any_empty) and not bool(tr.any_bad)
     assert js.diagnose(tr) == []
+    assert checkify.checkify(lambda x: js.check_trajectory(x, require_finished=True))(tr)[0].get() is None
+
+
+def test_check_trajectory_under_jit_and_vmap_names_the_run(consistent):
+    tr = consistent
+    assert np.isfinite(float(tr.traversal_time))
+    # run 1 of a batch gets a NaN in q at sample 7 (what check_trajectory exists to catch)
+    broken = tr._replace(samples=tr.samples._replace(q=tr.samples.q.at[7, 1].set(np.nan)))
+    batch = jax.tree.map(lambda *x: jnp.stack(x), tr, broken)
+    check = jax.jit(checkify.checkify(js.check_trajectory))
+    with pytest.raises(checkify.JaxRuntimeError, match=r"non-finite u or q .* in run 1 at t = ") as info:
+        check(batch)[0].throw()
+    assert _time_in(info) == pytest.approx(float(tr.samples.t[7]))
+    # vmapped: checkify reports the failing element too
+    assert jax.jit(checkify.checkify(jax.vmap(js.check_trajectory)))(batch)[0].get() is not None
+    assert check(jax.tree.map(lambda *x: jnp.stack(x), tr, tr))[0].get() is None
+    # a run cut before the path end: an error only with require_finished
+    cut = jax.tree.map(lambda x: x[:200], tr.samples)
+    short = tr._replace(samples=cut, traversal_time=jnp.asarray(np.inf))
+    assert check(short)[0].get() is None
+    with pytest.raises(checkify.JaxRuntimeError, match="run 0 did not reach the path end"):
+        checkify.checkify(lambda x: js.check_trajectory(x, require_finished=True))(short)[0].throw()
 
 
 # --- precision -------------------------------------------------------------------------
