@@ -96,13 +96,24 @@ jax.tree_util.register_dataclass(
 class ScalerState(NamedTuple):
     """Time, filter state, and R⁺ and its rate at the last step (+inf and 0 before the
     first), from which the filter's velocity guard takes the rate of a falling bound; and
-    the look-ahead's watch point (+inf: none; ``BoundsReport.watch``)."""
+    the look-ahead's watch point (+inf: none; ``BoundsReport.watch``); the rounding error of
+    the clock t (compensated summation, :func:`advance_clock`)."""
 
     t: Array
     filter: FilterState
     du_max: Array | float = jnp.inf
     du_max_rate: Array | float = 0.0
     watch: Array | float = jnp.inf
+    t_error: Array | float = 0.0
+
+
+def advance_clock(t, t_error, dt):
+    """(t + dt, its rounding error): Kahan's compensated sum, so that in float32 the clock
+    keeps one rounding of the exact t0 + k·dt instead of k of them (plain t + dt is 0.25 ms
+    behind after 6000 periods of 1 ms)."""
+    y = dt - t_error
+    t_next = t + y
+    return t_next, (t_next - t) - y
 
 
 class Sample(NamedTuple):
@@ -130,7 +141,8 @@ def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerStat
     """Scaler state at time t0 with the filter at (u0, u̇0, ü0)."""
     fs = filter_init(u0, du0, ddu0)
     inf = jnp.full_like(fs.u, jnp.inf)
-    return ScalerState(jnp.asarray(t0, fs.u.dtype), fs, inf, jnp.zeros_like(fs.u), inf)
+    t = jnp.asarray(t0, fs.u.dtype)
+    return ScalerState(t, fs, inf, jnp.zeros_like(fs.u), inf, jnp.zeros_like(t))
 
 
 def _scaled(lim: _bounds.Limit | None, psi) -> _bounds.Limit | None:
@@ -986,7 +998,9 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         bad=jnp.stack([~ref_ok, ~bounds_ok]),
         extra=None if extra is None else Torques(extra.a1 * ddu_ + extra.a2, extra.a1 * j_ + extra.b2),
     )
-    return ScalerState(state.t + jnp.asarray(scaler.dt, state.t.dtype), nxt, r_now, fall, watch), sample
+    t_next, t_error = advance_clock(state.t, jnp.asarray(state.t_error, state.t.dtype),
+                                    jnp.asarray(scaler.dt, state.t.dtype))
+    return ScalerState(t_next, nxt, r_now, fall, watch, t_error), sample
 
 
 class Torques(NamedTuple):

@@ -28,7 +28,7 @@ from ._controller import Controller
 from ._filter import Bounds, FilterState
 from ._path import Path, path_derivatives
 from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, sensor_init
-from ._scaler import Scaler, ScalerState, reference_at, scaler_init, scaler_step
+from ._scaler import Scaler, ScalerState, advance_clock, reference_at, scaler_init, scaler_step
 from ._timelaw import TimeLaw
 from ._validate import check_finite, check_scaler, check_time_law
 
@@ -173,7 +173,8 @@ def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Sig
     fs = carry.scaler.filter
     if cl.direct:
         nxt = FilterState(ref.u, ref.du, ref.ddu, ref.dddu)
-        ss = carry.scaler._replace(t=carry.scaler.t + T, filter=nxt)
+        t_next, t_error = advance_clock(carry.scaler.t, jnp.asarray(carry.scaler.t_error, T.dtype), T)
+        ss = carry.scaler._replace(t=t_next, filter=nxt, t_error=t_error)
         state_k = nxt  # applied at once: the set-point is u_d(t_k)
         nan = jnp.full_like(ref.u, jnp.nan)
         bounds, empty, jerk = Bounds(nan, nan, nan, nan, nan, nan), jnp.zeros(3, bool), ref.dddu

@@ -153,6 +153,10 @@ def test_float32_scale_runs_and_meets_limits():
     tr = scale_jit(sc, js.paper_time_law(), 9000, jnp.float32(0.0))
     s = tr.samples
     assert s.u.dtype == jnp.float32
+    # the clock is a compensated sum: within one rounding of k·dt at every sample (a plain
+    # float32 sum t + dt is 2.5e-4 s behind after 6000 periods)
+    k_dt = np.arange(9000) * float(np.float32(1e-3))
+    assert np.max(np.abs(np.asarray(s.t, float) - k_dt)) <= float(np.spacing(np.float32(9.0)))
     n = int(np.argmax(np.asarray(s.done))) + 1
     assert n < 9000
     for x, lim_ in ((s.dq, lim.qd), (s.ddq, lim.qdd), (s.dddq, lim.qddd)):
