@@ -8,7 +8,9 @@ then called step by step with the state fed back, timing each call with
 ``time.perf_counter_ns`` (the result blocked on). Variants:
   jit        ``jax.jit(scaler_step)`` called with (scaler, state, reference);
   aot        ``jax.jit(...).lower(...).compile()`` with the scaler closed over (no pytree
-             flattening of the scaler per call);
+             flattening of the scaler per call), the reference computed inside;
+  js.compile_step  the library's ahead-of-time step, the reference passed as plain floats
+             (what a control loop with its own u_d sample calls);
   k-per-call a ``lax.scan`` of k steps per call (latency per call / k: what batching
              cycles buys when the references of the next k periods are known);
   noop       a compiled x + 1 (the dispatch floor of a jitted call from Python).
@@ -93,6 +95,24 @@ def time_aot(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     return stats(ns)
 
 
+def time_compile_step(scaler: js.Scaler, steps: int) -> tuple[float, float]:
+    """``js.compile_step``: the control loop's own u_d sample passed as plain floats."""
+    step = js.compile_step(scaler)
+    u_end = float(scaler.path.u_end)
+    state = js.scaler_init(scaler)
+    ns = []
+    for k in range(steps):
+        u_d = 2.0 * k * 1e-3
+        ref = js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0)
+        t0 = time.perf_counter_ns()
+        state, sample = step(state, ref)
+        sample.q.block_until_ready()
+        ns.append(time.perf_counter_ns() - t0)
+        if k % 2000 == 1999:
+            state = js.scaler_init(scaler)
+    return stats(ns)
+
+
 def time_k(scaler: js.Scaler, steps: int, k: int) -> float:
     law = js.constant_speed(2.0)
 
@@ -170,7 +190,7 @@ def main() -> None:
         for dyn in a.dynamics:
             for la in a.lookaheads:
                 sc = problem(name, la, dyn)
-                for variant, fn in (("jit", time_jit), ("aot", time_aot)):
+                for variant, fn in (("jit", time_jit), ("aot", time_aot), ("js.compile_step", time_compile_step)):
                     med, p99 = fn(sc, a.steps)
                     print(f"| {name} | {dyn} | {la} | {variant} | {med:.1f} | {p99:.1f} |", flush=True)
                 print(f"| {name} | {dyn} | {la} | {a.k} per call (per step) | {time_k(sc, a.steps, a.k):.1f} | — |",

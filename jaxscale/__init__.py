@@ -53,6 +53,7 @@ from ._scaler import (
     ScalerState,
     Torques,
     Trajectory,
+    compile_step,
     estimate_bounds,
     reference_at,
     scale,

@@ -1019,6 +1019,34 @@ class Trajectory(NamedTuple):
     any_bad: Array  # some sample had a non-finite reference or bound (Sample.bad)
 
 
+def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=None):
+    """:func:`scaler_step` for a control loop: the scaler checked once and closed over, the
+    step compiled ahead of time (``jax.jit(...).lower(...).compile()``).
+
+    Returns ``step(state, reference)`` (or ``step(state, reference, measurement)`` when an
+    example ``measurement`` is given) → (next state, :class:`Sample`). A call neither
+    flattens the scaler's pytree nor looks up a jit cache: about half the time of
+    ``jax.jit(scaler_step)(scaler, state, reference)`` (docs/benchmarks.md, "Online step
+    latency"). ``state`` is the example the program is compiled for (default
+    ``scaler_init(scaler)``; pass ``scaler_init(scaler, jnp.float32(0))`` for float32);
+    later states must have its dtypes, and ``reference`` is a :class:`Reference` of scalars
+    (Python or NumPy floats, or arrays).
+    """
+    check_scaler(scaler)
+    state = scaler_init(scaler) if state is None else state
+    dtype = state.filter.u.dtype
+    ref = Reference(*(jnp.zeros((), dtype) for _ in range(4)))
+
+    def cast(r: Reference) -> Reference:
+        return Reference(*(jnp.asarray(x, dtype) for x in r))
+
+    if measurement is None:
+        compiled = jax.jit(lambda s, r: scaler_step(scaler, s, cast(r))).lower(state, ref).compile()
+    else:
+        compiled = jax.jit(lambda s, r, m: scaler_step(scaler, s, cast(r), m)).lower(state, ref, measurement).compile()
+    return compiled
+
+
 def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:
     """Scale ``time_law`` along ``scaler.path`` for ``n_steps`` control periods.
 

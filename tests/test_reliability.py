@@ -64,6 +64,7 @@ def test_torque_limits_without_a_robot():
 @pytest.mark.parametrize("dt", [0.0, -1e-3, np.nan, np.inf])
 def test_bad_control_period(dt):
     raises(ValueError, "dt", js.scale, js.Scaler(PATH, LIM, dt=dt), LAW, 10)
+    raises(ValueError, "dt", js.compile_step, js.Scaler(PATH, LIM, dt=dt))
 
 
 def test_bad_scaler_parameters():

@@ -144,6 +144,17 @@ def test_online_step_matches_scale():
         if k % 50 == 0:
             assert float(smp.u) == pytest.approx(float(tr.samples.u[k]), abs=1e-12)
     assert float(st.filter.u) == pytest.approx(float(tr.samples.u[-1] + 0), abs=1e-2)
+    # the ahead-of-time step of a control loop: the same samples, references as plain floats
+    fast = js.compile_step(sc)
+    st = js.scaler_init(sc)
+    for k in range(200):
+        ref = js.reference_at(law, st.t, sc.path.u_end)
+        st, smp = fast(st, js.Reference(*(float(x) for x in ref)))
+        if k % 50 == 0:
+            assert float(smp.u) == pytest.approx(float(tr.samples.u[k]), abs=1e-12)
+            assert float(smp.dddu) == pytest.approx(float(tr.samples.dddu[k]), abs=1e-9)
+    with pytest.raises(TypeError, match="s.t"):  # a state of another dtype than compiled for
+        fast(js.scaler_init(sc, jnp.float32(0.0)), js.Reference(0.0, 0.0, 0.0))
 
 
 def test_float32_scale_runs_and_meets_limits():
