@@ -57,22 +57,28 @@ def law_ref(scaler, k):
     return js.reference_at(js.constant_speed(2.0), k * 1e-3, scaler.path.u_end)
 
 
+def _loop(scaler: js.Scaler, steps: int, call) -> tuple[float, float]:
+    """Time ``state, sample = call(state, k)`` for k = 0 … steps − 1 (the sample blocked on),
+    restarting the path every 2000 steps so that it stays in motion."""
+    state = js.scaler_init(scaler)
+    ns = []
+    for k in range(steps):
+        t0 = time.perf_counter_ns()
+        state, sample = call(state, k)
+        sample.q.block_until_ready()
+        ns.append(time.perf_counter_ns() - t0)
+        if k % 2000 == 1999:
+            state = js.scaler_init(scaler)
+    return stats(ns)
+
+
 def time_jit(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     step = jax.jit(js.scaler_step)
     law = js.constant_speed(2.0)
     ref_fn = jax.jit(lambda t: js.reference_at(law, t, scaler.path.u_end))
-    state = js.scaler_init(scaler)
-    state, _ = step(scaler, state, ref_fn(0.0))
-    ns = []
-    for k in range(steps):
-        ref = ref_fn(k * 1e-3)
-        t0 = time.perf_counter_ns()
-        state, sample = step(scaler, state, ref)
-        sample.q.block_until_ready()
-        ns.append(time.perf_counter_ns() - t0)
-        if k % 2000 == 1999:
-            state = js.scaler_init(scaler)  # restart the path (stay in motion)
-    return stats(ns)
+    refs = [ref_fn(k * 1e-3) for k in range(steps)]  # computed before the timed calls
+    step(scaler, js.scaler_init(scaler), refs[0])
+    return _loop(scaler, steps, lambda state, k: step(scaler, state, refs[k]))
 
 
 def time_aot(scaler: js.Scaler, steps: int) -> tuple[float, float]:
@@ -81,36 +87,20 @@ def time_aot(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     def one(state, t):
         return js.scaler_step(scaler, state, js.reference_at(law, t, scaler.path.u_end))
 
-    state = js.scaler_init(scaler)
-    comp = jax.jit(one).lower(state, jnp.asarray(0.0)).compile()
-    ns = []
-    for k in range(steps):
-        t = np.float64(k * 1e-3)
-        t0 = time.perf_counter_ns()
-        state, sample = comp(state, t)
-        sample.q.block_until_ready()
-        ns.append(time.perf_counter_ns() - t0)
-        if k % 2000 == 1999:
-            state = js.scaler_init(scaler)
-    return stats(ns)
+    comp = jax.jit(one).lower(js.scaler_init(scaler), jnp.asarray(0.0)).compile()
+    return _loop(scaler, steps, lambda state, k: comp(state, np.float64(k * 1e-3)))
 
 
 def time_compile_step(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     """``js.compile_step``: the control loop's own u_d sample passed as plain floats."""
     step = js.compile_step(scaler)
     u_end = float(scaler.path.u_end)
-    state = js.scaler_init(scaler)
-    ns = []
-    for k in range(steps):
+
+    def call(state, k):
         u_d = 2.0 * k * 1e-3
-        ref = js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0)
-        t0 = time.perf_counter_ns()
-        state, sample = step(state, ref)
-        sample.q.block_until_ready()
-        ns.append(time.perf_counter_ns() - t0)
-        if k % 2000 == 1999:
-            state = js.scaler_init(scaler)
-    return stats(ns)
+        return step(state, js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0))
+
+    return _loop(scaler, steps, call)
 
 
 def time_k(scaler: js.Scaler, steps: int, k: int) -> float:
