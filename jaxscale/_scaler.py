@@ -1025,10 +1025,10 @@ def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=N
 
     Returns ``step(state, reference)`` (or ``step(state, reference, measurement)`` when an
     example ``measurement`` is given) → (next state, :class:`Sample`). A call neither
-    flattens the scaler's pytree nor looks up a jit cache: about half the time of
-    ``jax.jit(scaler_step)(scaler, state, reference)`` (docs/benchmarks.md, "Online step
-    latency"). ``state`` is the example the program is compiled for (default
-    ``scaler_init(scaler)``; pass ``scaler_init(scaler, jnp.float32(0))`` for float32);
+    flattens the scaler's pytree nor looks up a jit cache: 1.7× (7-DOF arm) to 3.1× (RP
+    robot) faster per call than ``jax.jit(scaler_step)(scaler, state, reference)`` on a
+    2-core CPU (docs/benchmarks.md, "Online step latency"). ``state`` is the example the
+    program is compiled for (default ``scaler_init(scaler)``; pass ``scaler_init(scaler, jnp.float32(0))`` for float32);
     later states must have its dtypes, and ``reference`` is a :class:`Reference` of scalars
     (Python or NumPy floats, or arrays).
     """
