@@ -134,10 +134,12 @@ def build(problem: dict):
     return scaler, law, int(math.ceil(duration / dt)), dt
 
 
-def run_file(src: str, out: str) -> dict:
-    """Run a problem file and write the .npz; returns a short summary."""
+def run_file(src: str, out: str, events: list | None = None) -> dict:
+    """Run a problem file and write the .npz; returns a short summary. ``events``, if given,
+    receives :func:`~jaxscale.diagnose`'s events (empty bound intervals) of the run."""
     import jax
 
+    from ._diagnostics import diagnose
     from ._scaler import scale
 
     try:
@@ -159,6 +161,8 @@ def run_file(src: str, out: str) -> dict:
     if not all(np.all(np.isfinite(v)) for v in data.values() if v.dtype.kind == "f"):
         raise ProblemError("result: non-finite values in the scaled trajectory")
     np.savez(out, **data)
+    if events is not None:
+        events.extend(diagnose(tr))
     # samples whose velocity / acceleration / jerk interval was empty (js.diagnose says when, which
     # joint and limit) and with a non-finite reference or bound: 0 unless the limits are infeasible
     return {"steps": end, "traversal_time": float(tr.traversal_time), "reached_end": bool(done.size),

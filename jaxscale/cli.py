@@ -32,12 +32,25 @@ def _scale(args: argparse.Namespace) -> int:
     _setup_jax()
     from ._problem import ProblemError, run_file
 
+    events: list = []
     try:
-        summary = run_file(args.problem, args.output)
+        summary = run_file(args.problem, args.output, events)
     except ProblemError as err:
         print(f"jaxscale scale: error: {err}", file=sys.stderr)
         return 2
     print(f"wrote {args.output}: {summary}")
+    for ev in events[:10]:
+        print(f"jaxscale scale: {ev}", file=sys.stderr)
+    if len(events) > 10:
+        print(f"jaxscale scale: … {len(events) - 10} more events (js.diagnose)", file=sys.stderr)
+    problems = [what for what, bad in (("the path end was not reached", not summary["reached_end"]),
+                                       (f"{summary['empty_intervals']} samples with an empty bound interval",
+                                        summary["empty_intervals"] > 0),
+                                       (f"{summary['bad_samples']} samples with a non-finite reference or bound",
+                                        summary["bad_samples"] > 0)) if bad]
+    if args.strict and problems:
+        print(f"jaxscale scale: --strict: {'; '.join(problems)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -71,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("scale", help="run one scaling problem described in a JSON file")
     p.add_argument("problem")
     p.add_argument("-o", "--output", required=True, help="output .npz")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 if the path end is not reached or a sample has an empty bound interval or a "
+                        "non-finite reference or bound (the .npz is still written)")
     p.set_defaults(func=_scale)
     p = sub.add_parser("montecarlo", help="run a Monte-Carlo study of the closed loop (JSON file)")
     p.add_argument("study")

@@ -37,6 +37,21 @@ def test_scale_writes_npz_with_the_documented_arrays(tmp_path):
     assert not np.any(z["empty"])
 
 
+def test_strict_fails_an_unfinished_or_infeasible_run_and_still_writes(tmp_path, capsys):
+    out = tmp_path / "out.npz"
+    slow = {**GOOD, "time_law": {"kind": "constant_speed", "speed": 0.2}}  # u = 0.8 after 4 s
+    assert cli.main(["scale", str(_write(tmp_path, slow)), "-o", str(out)]) == 0
+    assert "'reached_end': False" in capsys.readouterr().out
+    assert cli.main(["scale", str(_write(tmp_path, slow)), "-o", str(out), "--strict"]) == 1
+    assert "--strict: the path end was not reached" in capsys.readouterr().err and out.exists()
+    # joint 1 must always move forward (q̇₁ ≥ 0.05) but the path turns it back: R⁻ > R⁺
+    forward = {**GOOD, "limits": {**GOOD["limits"], "qd": [[-1, 0.05], [1, 1]]}}
+    assert cli.main(["scale", str(_write(tmp_path, forward)), "-o", str(out), "--strict"]) == 1
+    err = capsys.readouterr().err
+    assert "velocity interval empty" in err and "samples with an empty bound interval" in err, err
+    assert cli.main(["scale", str(_write(tmp_path, GOOD)), "-o", str(out), "--strict"]) == 0
+
+
 def test_problem_builds_the_velocity_curve_with_the_lookahead():
     # default: the look-ahead (16 points) with the 512-point curve, 8 samples per cell
     scaler = _problem.build(GOOD)[0]
