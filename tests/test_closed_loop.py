@@ -135,7 +135,8 @@ def test_scenario_c_full_scaler_meets_every_limit_in_closed_loop(runs):
 
 def test_scenario_a_direct_time_law_saturates_with_a_large_error(runs):
     sig, m = runs["direct"]
-    # measured 9.53e-3 m while u_d moves (the paper: 8.557e-3 m)
+    # measured 9.20e-3 m while u_d moves (the paper: 8.557e-3 m; 9.53e-3 before the clock was a
+    # compensated sum: its t_k reached the breaks 1.5 s and 3 s from below, in the segment before)
     assert 8.557e-3 / 2 < float(m.error_curve) < 2 * 8.557e-3
     assert int(m.clipped) > 100
     assert np.max(np.abs(np.diff(sig.tau_cmd, axis=0))) > 10.0  # torque jumps at the time law's kinks
