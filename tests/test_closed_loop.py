@@ -198,3 +198,24 @@ def _central(h=1e-4):
 def test_simulate_reverse_mode_gradient_matches_central_differences():
     g = jax.jit(jax.grad(_mean_error))(1.0)  # 3-4 min of compilation on 2 CPU cores
     assert float(g) == pytest.approx(_central(), rel=1e-4)
+
+
+@pytest.mark.slow
+def test_compile_step_with_a_measurement_matches_scaler_step():
+    """Controller mode online: the compiled step takes the measurement as its third argument
+    and gives scaler_step's sample (two programs, 33 s in all: slow)."""
+    sc = js.Scaler(js.rp_ellipse(), js.rp_limits(), dt=1e-3, robot=RP)
+    ctrl = js.Controller(RP, *js.rp_gains())
+    st = js.scaler_init(sc, 0.3, 0.5, 0.1)
+    d = sc.path.derivatives(jnp.asarray(0.3))
+    meas = ctrl.measurement(d.f + 1e-3, d.f1 * 0.5 + 0.01, d.f2 * 0.25 + d.f1 * 0.1)
+    step = js.compile_step(sc, st, measurement=meas)
+    ref = js.Reference(0.31, 0.6, 0.0)
+    other = ctrl.measurement(d.f - 5e-3, d.f1 * 0.5 - 0.05, d.f2 * 0.25)
+    ref_step = jax.jit(js.scaler_step)
+    for m in (meas, other):
+        (_, a), (_, b) = step(st, ref, m), ref_step(sc, st, ref, m)
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-12)
+    # the measurement reaches the torque rows: another measurement, other bounds
+    assert float(step(st, ref, meas)[1].bounds.ddu_max) != float(step(st, ref, other)[1].bounds.ddu_max)
