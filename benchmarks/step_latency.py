@@ -53,10 +53,6 @@ def stats(ns: list[int]) -> tuple[float, float]:
     return float(np.median(a)), float(np.percentile(a, 99))
 
 
-def law_ref(scaler, k):
-    return js.reference_at(js.constant_speed(2.0), k * 1e-3, scaler.path.u_end)
-
-
 def _loop(scaler: js.Scaler, steps: int, call) -> tuple[float, float]:
     """Time ``state, sample = call(state, k)`` for k = 0 … steps − 1 (the sample blocked on),
     restarting the path every 2000 steps so that it stays in motion."""

@@ -107,11 +107,12 @@ class ScalerState(NamedTuple):
     t_error: Array | float = 0.0
 
 
-def advance_clock(t, t_error, dt):
-    """(t + dt, its rounding error): Kahan's compensated sum, so that in float32 the clock
-    keeps one rounding of the exact t0 + k·dt instead of k of them (plain t + dt is 0.25 ms
-    behind after 6000 periods of 1 ms)."""
-    y = dt - t_error
+def advance_clock(state: ScalerState, dt) -> tuple[Array, Array]:
+    """(t + dt, its rounding error) of ``state``'s clock, in its dtype: Kahan's compensated
+    sum, so that in float32 the clock keeps one rounding of the exact t0 + k·dt instead of k
+    of them (plain t + dt is 0.25 ms behind after 6000 periods of 1 ms)."""
+    t = state.t
+    y = jnp.asarray(dt, t.dtype) - jnp.asarray(state.t_error, t.dtype)
     t_next = t + y
     return t_next, (t_next - t) - y
 
@@ -998,8 +999,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         bad=jnp.stack([~ref_ok, ~bounds_ok]),
         extra=None if extra is None else Torques(extra.a1 * ddu_ + extra.a2, extra.a1 * j_ + extra.b2),
     )
-    t_next, t_error = advance_clock(state.t, jnp.asarray(state.t_error, state.t.dtype),
-                                    jnp.asarray(scaler.dt, state.t.dtype))
+    t_next, t_error = advance_clock(state, scaler.dt)
     return ScalerState(t_next, nxt, r_now, fall, watch, t_error), sample
 
 
@@ -1028,23 +1028,15 @@ def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=N
     flattens the scaler's pytree nor looks up a jit cache: 1.7× (7-DOF arm) to 3.1× (RP
     robot) faster per call than ``jax.jit(scaler_step)(scaler, state, reference)`` on a
     2-core CPU (docs/benchmarks.md, "Online step latency"). ``state`` is the example the
-    program is compiled for (default ``scaler_init(scaler)``; pass ``scaler_init(scaler, jnp.float32(0))`` for float32);
-    later states must have its dtypes, and ``reference`` is a :class:`Reference` of scalars
-    (Python or NumPy floats, or arrays).
+    program is compiled for (default ``scaler_init(scaler)``; pass
+    ``scaler_init(scaler, jnp.float32(0))`` for float32); later states must have its dtypes,
+    and ``reference`` is a :class:`Reference` of scalars (Python or NumPy floats, or arrays).
     """
     check_scaler(scaler)
     state = scaler_init(scaler) if state is None else state
-    dtype = state.filter.u.dtype
-    ref = Reference(*(jnp.zeros((), dtype) for _ in range(4)))
-
-    def cast(r: Reference) -> Reference:
-        return Reference(*(jnp.asarray(x, dtype) for x in r))
-
-    if measurement is None:
-        compiled = jax.jit(lambda s, r: scaler_step(scaler, s, cast(r))).lower(state, ref).compile()
-    else:
-        compiled = jax.jit(lambda s, r, m: scaler_step(scaler, s, cast(r), m)).lower(state, ref, measurement).compile()
-    return compiled
+    ref = Reference(*(jnp.zeros((), state.filter.u.dtype) for _ in range(4)))
+    args = (state, ref) if measurement is None else (state, ref, measurement)
+    return jax.jit(lambda s, r, *m: scaler_step(scaler, s, r, *m)).lower(*args).compile()
 
 
 def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:

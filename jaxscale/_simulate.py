@@ -173,7 +173,7 @@ def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Sig
     fs = carry.scaler.filter
     if cl.direct:
         nxt = FilterState(ref.u, ref.du, ref.ddu, ref.dddu)
-        t_next, t_error = advance_clock(carry.scaler.t, jnp.asarray(carry.scaler.t_error, T.dtype), T)
+        t_next, t_error = advance_clock(carry.scaler, T)
         ss = carry.scaler._replace(t=t_next, filter=nxt, t_error=t_error)
         state_k = nxt  # applied at once: the set-point is u_d(t_k)
         nan = jnp.full_like(ref.u, jnp.nan)

@@ -43,12 +43,16 @@ def _scale(args: argparse.Namespace) -> int:
         print(f"jaxscale scale: {ev}", file=sys.stderr)
     if len(events) > 10:
         print(f"jaxscale scale: … {len(events) - 10} more events (js.diagnose)", file=sys.stderr)
-    problems = [what for what, bad in (("the path end was not reached", not summary["reached_end"]),
-                                       (f"{summary['empty_intervals']} samples with an empty bound interval",
-                                        summary["empty_intervals"] > 0),
-                                       (f"{summary['bad_samples']} samples with a non-finite reference or bound",
-                                        summary["bad_samples"] > 0)) if bad]
-    if args.strict and problems:
+    if not args.strict:
+        return 0
+    problems = []
+    if not summary["reached_end"]:
+        problems.append("the path end was not reached")
+    if summary["empty_intervals"]:
+        problems.append(f"{summary['empty_intervals']} samples with an empty bound interval")
+    if summary["bad_samples"]:
+        problems.append(f"{summary['bad_samples']} samples with a non-finite reference or bound")
+    if problems:
         print(f"jaxscale scale: --strict: {'; '.join(problems)}", file=sys.stderr)
         return 1
     return 0

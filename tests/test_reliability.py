@@ -183,7 +183,6 @@ def test_empty_acceleration_interval_is_diagnosed():
         checkify.checkify(js.check_trajectory)(tr)[0].throw()
     kinds = {int(k): k.name.lower() for k in js.Kind}
     msg = str(info.value)
-
     got = re.search(r"S⁻ from limit kind (-?\d+) joint (-?\d+), S⁺ from kind (-?\d+) joint (-?\d+)", msg)
     assert got, msg
     assert (kinds[int(got[1])], int(got[2])) == ev.lower and (kinds[int(got[3])], int(got[4])) == ev.upper
