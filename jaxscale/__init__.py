@@ -20,7 +20,7 @@ from ._bounds import (
     row_interval,
 )
 from ._controller import Controller, rp_gains
-from ._diagnostics import Event, check_trajectory, diagnose
+from ._diagnostics import Event, check_metrics, check_trajectory, diagnose
 from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
 from ._kinematics import Chain, forward_kinematics, kinematic_chain
 from ._montecarlo import Draws, Study, draw, load_study, run_sample, run_study, sample_closed_loop, write_study

@@ -6,6 +6,7 @@ import sys
 import textwrap
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -61,6 +62,39 @@ def test_write_study(tmp_path, study_run):
     assert "error_curve" in text and "clipped" in text
     z = np.load(tmp_path / "metrics.npz")
     np.testing.assert_array_equal(z["error_curve"], metrics.error_curve)
+
+
+def test_check_metrics_names_the_run(study_run):
+    from jax.experimental import checkify
+
+    _, m = study_run
+    m = jax.tree.map(jnp.asarray, m)
+
+    def check(**kw):
+        return jax.jit(checkify.checkify(lambda x: js.check_metrics(x, **kw)))
+
+    assert not np.any(m.any_nan) and not np.any(m.any_empty)
+    assert check()(m)[0].get() is None
+    with pytest.raises(checkify.JaxRuntimeError, match=r"NaN in u, q, q̇ or the commanded torque in run 4"):
+        check()(m._replace(any_nan=m.any_nan.at[4].set(True)))[0].throw()
+    with pytest.raises(checkify.JaxRuntimeError, match=r"empty bound interval in run 2"):
+        check()(m._replace(any_empty=m.any_empty.at[2].set(True)))[0].throw()
+    assert check(allow_empty=True)(m._replace(any_empty=m.any_empty.at[2].set(True)))[0].get() is None
+    # 300 periods end before the path does: every run is unfinished, the first is named
+    assert not np.any(np.isfinite(m.traversal_time))
+    with pytest.raises(checkify.JaxRuntimeError, match=r"run 0 did not reach the path end"):
+        check(require_finished=True)(m)[0].throw()
+    # the largest violation of the study, just under it: only that field and run fail
+    names = ("viol_qd", "viol_qdd", "viol_qddd", "viol_tau", "viol_taud")
+    v = np.stack([np.asarray(getattr(m, k)) for k in names])
+    field, run = np.unravel_index(np.argmax(v), v.shape)
+    top = float(v[field, run])
+    assert top > 0 and np.sum(v > 0.999 * top) == 1
+    with pytest.raises(checkify.JaxRuntimeError, match=rf"{names[field]} = .* in run {run}\b"):
+        check(max_violation=0.999 * top)(m)[0].throw()
+    assert check(max_violation=top)(m)[0].get() is None
+    with pytest.raises(ValueError, match="max_violation"):
+        js.check_metrics(m, max_violation=-1.0)
 
 
 SHARDED = textwrap.dedent("""

@@ -1,0 +1,94 @@
+"""Where an unbatched online step's time goes: ``js.compile_step`` latency with each of its
+loops cut to one round (timing only: the cut steps' outputs are wrong).
+
+    python benchmarks/step_ablation.py [--robot panda7] [--steps 2000]
+
+Variants: ``full``; ``filter-1`` (the filter's root bisection, 40 rounds in float64, cut to
+one); ``ramp-0`` (the ramp-length search inside each of those rounds replaced by its upper
+end); ``feasibility-1`` (the feasibility bound's 40-round bisection cut to one); ``none``
+(all three). Each variant is traced with its cuts and compiled, then the variants are timed
+in interleaved blocks of ``--block`` steps (the VM's load drifts: side by side is what
+compares); the difference to ``full`` is what that loop costs per step. ``none`` is the
+straight-line part of the step, a chain of small XLA:CPU kernels; "kernels" counts the
+compiled program's top-level instructions other than parameters, constants and tuples
+(a loop counts once).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import re
+import time
+
+from jaxscale._env import set_default_xla_flags
+
+set_default_xla_flags()
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+import step_latency as sl  # noqa: E402
+
+import jaxscale as js  # noqa: E402
+from jaxscale import _filter, _scaler  # noqa: E402
+
+VARIANTS = ("full", "filter-1", "ramp-0", "feasibility-1", "none")
+
+
+@contextlib.contextmanager
+def cuts(variant: str):
+    saved = _filter._iterations, _filter._ramp_length, _scaler._feasible_speed.__defaults__
+    if variant in ("filter-1", "none"):
+        _filter._iterations = lambda dtype: 1
+    if variant in ("ramp-0", "none"):
+        _filter._ramp_length = lambda lands, k_max: jax.lax.stop_gradient(k_max)
+    if variant in ("feasibility-1", "none"):
+        _scaler._feasible_speed.__defaults__ = (1, None)
+    try:
+        yield
+    finally:
+        _filter._iterations, _filter._ramp_length, _scaler._feasible_speed.__defaults__ = saved
+
+
+def kernels(compiled) -> int:
+    text = compiled.as_text()
+    entry = text[text.index("\nENTRY"):]
+    entry = entry[:entry.index("\n}\n")]
+    return len(re.findall(r"= \S+ (?!parameter|constant|tuple|get-tuple-element|bitcast)[a-z-]+\(", entry))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--robot", default="panda7")
+    ap.add_argument("--steps", type=int, default=2000, help="timed steps per variant")
+    ap.add_argument("--block", type=int, default=500)
+    ap.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=VARIANTS)
+    a = ap.parse_args()
+    sc = sl.problem(a.robot, 0)
+    u_end = float(sc.path.u_end)
+    steps = {}
+    for v in a.variants:
+        with cuts(v):
+            steps[v] = js.compile_step(sc)
+    ns = {v: [] for v in steps}
+    for _ in range(max(1, a.steps // a.block)):
+        for v, step in steps.items():
+            state = js.scaler_init(sc)
+            for k in range(min(a.block, a.steps)):
+                u_d = 2.0 * k * 1e-3
+                ref = js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0)
+                t0 = time.perf_counter_ns()
+                state, sample = step(state, ref)
+                sample.q.block_until_ready()
+                ns[v].append(time.perf_counter_ns() - t0)
+    print(f"{a.robot}, js.compile_step, {len(ns[a.variants[0]])} steps per variant in blocks of {a.block} "
+          f"(CPU, float64, look-ahead 0)")
+    print("| variant | median µs | p99 µs | top-level kernels |")
+    print("|---|---|---|---|")
+    for v, x in ns.items():
+        med, p99 = sl.stats(x)
+        print(f"| {v} | {med:.1f} | {p99:.1f} | {kernels(steps[v])} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
