@@ -159,21 +159,20 @@ def check_metrics(metrics, *, allow_empty: bool = False, require_finished: bool 
     - with ``max_violation``, a set-point velocity, acceleration or jerk, or a commanded
       torque or torque-rate violation above it (``viol_*``, fractions of the limit's range).
     """
+    if max_violation is not None and not (isinstance(max_violation, (int, float)) and max_violation >= 0):
+        raise ValueError(f"max_violation: a float >= 0 (fraction of each limit's range), got {max_violation!r}")
     flat = lambda x: jnp.reshape(jnp.asarray(x), (-1,))  # noqa: E731
 
     def check(mask, msg, **fmt):
         i = jnp.argmax(mask)
         checkify.check(~jnp.any(mask), msg, run=i, **{k: v[i] for k, v in fmt.items()})
 
-    tt = flat(metrics.traversal_time)
     check(flat(metrics.any_nan), "NaN in u, q, q̇ or the commanded torque in run {run}")
     if not allow_empty:
         check(flat(metrics.any_empty), "an empty bound interval in run {run} (record its Signals to see when)")
     if require_finished:
-        check(~jnp.isfinite(tt), "run {run} did not reach the path end")
+        check(~jnp.isfinite(flat(metrics.traversal_time)), "run {run} did not reach the path end")
     if max_violation is not None:
-        if not (isinstance(max_violation, (int, float)) and max_violation >= 0):
-            raise ValueError(f"max_violation: a float >= 0 (fraction of each limit's range), got {max_violation!r}")
         for name in _VIOLATIONS:
             v = flat(getattr(metrics, name))
             check(v > max_violation, f"{name} = {{value}} > max_violation = {max_violation} in run {{run}}", value=v)
