@@ -11,14 +11,13 @@ in interleaved blocks of ``--block`` steps (the VM's load drifts: side by side i
 compares); the difference to ``full`` is what that loop costs per step. ``none`` is the
 straight-line part of the step, a chain of small XLA:CPU kernels; "kernels" counts the
 compiled program's top-level instructions other than parameters, constants and tuples
-(a loop counts once).
+(a loop counts once; ``dynamics.count_kernels``).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import re
 import time
 
 from jaxscale._env import set_default_xla_flags
@@ -28,6 +27,7 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import step_latency as sl  # noqa: E402
+from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
 from jaxscale import _filter, _scaler  # noqa: E402
@@ -50,13 +50,6 @@ def cuts(variant: str):
         _filter._iterations, _filter._ramp_length, _scaler._feasible_speed.__defaults__ = saved
 
 
-def kernels(compiled) -> int:
-    text = compiled.as_text()
-    entry = text[text.index("\nENTRY"):]
-    entry = entry[:entry.index("\n}\n")]
-    return len(re.findall(r"= \S+ (?!parameter|constant|tuple|get-tuple-element|bitcast)[a-z-]+\(", entry))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--robot", default="panda7")
@@ -75,8 +68,7 @@ def main() -> None:
         for v, step in steps.items():
             state = js.scaler_init(sc)
             for k in range(min(a.block, a.steps)):
-                u_d = 2.0 * k * 1e-3
-                ref = js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0)
+                ref = sl.online_reference(k, u_end)
                 t0 = time.perf_counter_ns()
                 state, sample = step(state, ref)
                 sample.q.block_until_ready()
@@ -87,7 +79,7 @@ def main() -> None:
     print("|---|---|---|---|")
     for v, x in ns.items():
         med, p99 = sl.stats(x)
-        print(f"| {v} | {med:.1f} | {p99:.1f} | {kernels(steps[v])} |", flush=True)
+        print(f"| {v} | {med:.1f} | {p99:.1f} | {count_kernels(steps[v].as_text())} |", flush=True)
 
 
 if __name__ == "__main__":

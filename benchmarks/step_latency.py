@@ -53,6 +53,12 @@ def stats(ns: list[int]) -> tuple[float, float]:
     return float(np.median(a)), float(np.percentile(a, 99))
 
 
+def online_reference(k: int, u_end: float) -> js.Reference:
+    """The control loop's own u_d sample of period k as plain floats: 2 per second, held at u_end."""
+    u_d = 2.0 * k * 1e-3
+    return js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0)
+
+
 def _loop(scaler: js.Scaler, steps: int, call) -> tuple[float, float]:
     """Time ``state, sample = call(state, k)`` for k = 0 … steps − 1 (the sample blocked on),
     restarting the path every 2000 steps so that it stays in motion."""
@@ -93,8 +99,7 @@ def time_compile_step(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     u_end = float(scaler.path.u_end)
 
     def call(state, k):
-        u_d = 2.0 * k * 1e-3
-        return step(state, js.Reference(min(u_d, u_end), 2.0 if u_d < u_end else 0.0, 0.0))
+        return step(state, online_reference(k, u_end))
 
     return _loop(scaler, steps, call)
 

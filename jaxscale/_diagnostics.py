@@ -9,6 +9,7 @@ import numpy as np
 from jax.experimental import checkify
 
 from ._bounds import Kind
+from ._simulate import Metrics
 
 LEVELS = ("velocity", "acceleration", "jerk")
 _SYMBOL = (("R⁻", "R⁺"), ("S⁻", "S⁺"), ("U⁻", "U⁺"))
@@ -143,7 +144,7 @@ def check_trajectory(trajectory, *, allow_empty: bool = False, require_finished:
                      "run {run} did not reach the path end: u = {u} at the last sample, t = {t} s", u=last)
 
 
-_VIOLATIONS = ("viol_qd", "viol_qdd", "viol_qddd", "viol_tau", "viol_taud")
+_VIOLATIONS = tuple(f for f in Metrics._fields if f.startswith("viol_"))  # qd, qdd, qddd, tau, taud
 
 
 def check_metrics(metrics, *, allow_empty: bool = False, require_finished: bool = False,
