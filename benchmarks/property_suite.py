@@ -1,7 +1,14 @@
 """Randomised property suite: random splines, asymmetric limits, reference laws and start points.
 
     python benchmarks/property_suite.py [--cases 100000] [--chunk 2048 [512]] [--seed 0] [--robots rp panda7]
-                                        [--json out.json] [--max-seconds S] [--curve 512]
+                                        [--json out.json] [--max-seconds S] [--curve 512] [--first-chunk K]
+    python benchmarks/property_suite.py --merge a.json b.json [...] [--json out.json]
+
+A run may be split over calls (a device lent for minutes at a time): ``--first-chunk K`` skips
+the first K chunks of the seed's draws (they are drawn and dropped, so case numbers and inputs
+are those of one long run), and ``--merge`` adds up the JSONs of disjoint chunk ranges of one
+seed into the figures of their union (counts, worst excesses, the median traversal time from
+the merged histogram of traversal periods).
 
 The JSON keeps, per robot, the counts, the number of failing cases, the inputs of up to 200
 failing cases and of the case of each limit's worst excess; ``replay(robot, record)``
@@ -191,14 +198,32 @@ def cases_of(records: list[dict]) -> dict:
                      for k in inp[0]["lims"]}}
 
 
+def chunks(name: str, chunk: int, seed: int, first_chunk: int = 0):
+    """The seed's chunks of cases (``draw``), from chunk ``first_chunk`` on: the chunks before it
+    are drawn and dropped, so chunk i is the same whether a run starts at 0 or at i."""
+    if first_chunk < 0:
+        raise ValueError(f"first_chunk: expected >= 0, got {first_chunk}")
+    rng = np.random.default_rng(seed)
+
+    def gen():
+        for _ in range(first_chunk):
+            draw(name, chunk, rng)
+        while True:
+            yield draw(name, chunk, rng)
+
+    return gen()
+
+
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
-        max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE) -> dict:
-    """Run ``n_cases`` cases in chunks; ``on_chunk(result so far)`` after each chunk."""
+        max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE, first_chunk: int = 0) -> dict:
+    """Run ``n_cases`` cases in chunks, from chunk ``first_chunk`` of the seed's draws on;
+    ``on_chunk(result so far)`` after each chunk."""
     robot = js.load_robot(name)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
-    rng = np.random.default_rng(seed)
+    cases = chunks(name, chunk, seed, first_chunk)
+    first = first_chunk * chunk  # the number of this call's first case
     fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name], curve)))
     counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in KEYS}
@@ -206,6 +231,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     failed = 0
     violated = 0  # the issue's count: a limit beyond the tolerance, NaN, or not finished (no empty-only)
     T = []
+    periods: dict[int, int] = {}  # histogram of the traversal times in periods (finished cases)
     failures: list[dict] = []
 
     def record(i, c, flags, vals, base):  # the case itself, to re-run it alone
@@ -217,13 +243,13 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     done = 0
     while done < n_cases and time.perf_counter() - t0 < max_seconds:
         b = min(chunk, n_cases - done)
-        c = draw(name, chunk, rng)  # always a full chunk: one compiled shape
+        c = next(cases)  # always a full chunk: one compiled shape
         out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
         for i in range(b):
             vals, flags = recheck(out, c, i, m, d, coulomb, eps, tol)
             for k in KEYS:
                 if vals[k] > tol and vals[k] > worst[k]:
-                    worst_case[k] = record(i, c, flags, vals, done)
+                    worst_case[k] = record(i, c, flags, vals, first + done)
                 worst[k] = max(worst[k], float(vals[k]))
                 counts[k] += int(vals[k] > tol)
             for k in ("nan", "unfinished", "empty"):
@@ -231,18 +257,67 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
             failed += int(bool(flags))
             violated += int(any(f != "empty" for f in flags))
             if flags and len(failures) < MAX_RECORDS:
-                failures.append(record(i, c, flags, vals, done))
+                failures.append(record(i, c, flags, vals, first + done))
         T.extend(out["T"][:b].tolist())
+        for x in out["T"][:b][np.isfinite(out["T"][:b])]:
+            p = round(float(x) / DT)
+            periods[p] = periods.get(p, 0) + 1
         done += b
         rate_ = done / (time.perf_counter() - t0)
         log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
-        res = {"robot": name, "cases": done, "steps": STEPS[name], "seed": seed, "tol": tol, "curve": curve,
+        res = {"robot": name, "cases": done, "first_case": first, "steps": STEPS[name], "seed": seed, "tol": tol,
+               "curve": curve, "periods": dict(sorted(periods.items())),
                "failed": failed, "violated": violated, "counts": dict(counts), "worst": dict(worst),
                "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0, "chunk": chunk,
                "failures": failures, "worst_cases": worst_case}
         if on_chunk is not None:
             on_chunk(res)
     return res
+
+
+def merge(parts: list[dict]) -> dict:
+    """The figures of the union of runs of disjoint chunk ranges of one seed (``run``'s results).
+
+    Counts, failing and violating cases and seconds add up; the worst excesses are the largest
+    (with their cases); the failures kept are the first ``MAX_RECORDS`` by case number; the
+    median traversal time is that of the merged histogram of periods (unfinished cases as +inf).
+    """
+    if not parts:
+        raise ValueError("parts: nothing to merge")
+    same = ("robot", "seed", "chunk", "curve", "tol", "steps")
+    for p in parts:
+        if "periods" not in p or "first_case" not in p:
+            raise ValueError(f"parts: a {p['robot']} result without 'periods'/'first_case' "
+                             "(written before --first-chunk existed)")
+        diff = [k for k in same if p[k] != parts[0][k]]
+        if diff:
+            raise ValueError(f"parts: results differ in {diff}; only ranges of one run's draws merge")
+    parts = sorted(parts, key=lambda p: p["first_case"])
+    for a, b in zip(parts, parts[1:]):
+        if a["first_case"] + a["cases"] > b["first_case"]:
+            raise ValueError(f"parts: case ranges overlap ({a['first_case']}+{a['cases']} and {b['first_case']})")
+    out = {k: parts[0][k] for k in same}
+    out["ranges"] = [[p["first_case"], p["first_case"] + p["cases"]] for p in parts]
+    out["first_case"] = parts[0]["first_case"]
+    for k in ("cases", "failed", "violated", "seconds"):
+        out[k] = sum(p[k] for p in parts)
+    out["counts"] = {k: sum(p["counts"][k] for p in parts) for k in parts[0]["counts"]}
+    out["worst"], out["worst_cases"] = {}, {}
+    for k in KEYS:
+        best = max(parts, key=lambda p: p["worst"][k])
+        out["worst"][k] = best["worst"][k]
+        if k in best["worst_cases"]:
+            out["worst_cases"][k] = best["worst_cases"][k]
+    out["failures"] = sorted((f for p in parts for f in p["failures"]), key=lambda f: f["case"])[:MAX_RECORDS]
+    periods: dict[int, int] = {}
+    for p in parts:
+        for n, c in p["periods"].items():
+            periods[int(n)] = periods.get(int(n), 0) + c
+    out["periods"] = dict(sorted(periods.items()))
+    t = np.repeat(np.array(list(periods), float) * DT, list(periods.values()))
+    t = np.concatenate([t, np.full(out["counts"]["unfinished"], np.inf)])
+    out["traversal_time_median"] = float(np.median(t))
+    return out
 
 
 def replay(name: str, record: dict, n_steps: int | None = None, curve: int = CURVE):
@@ -277,10 +352,29 @@ def main() -> None:
     ap.add_argument("--curve", type=int, default=CURVE,
                     help="points of the scalers' velocity curve (js.with_velocity_curve); 0: none")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
+    ap.add_argument("--first-chunk", type=int, default=0,
+                    help="skip the seed's first K chunks (drawn and dropped): continue a run cut short")
+    ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                    help="add up these runs' JSONs (disjoint chunk ranges of one seed, per robot); no run")
     a = ap.parse_args()
-    print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
     header = ("| robot | cases | failed | violated | q̇ | q̈ | q⃛ | τ | τ̇ | NaN | unfinished | empty interval "
               "| worst (q̇ q̈ q⃛ τ τ̇) | median T [s] | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    if a.merge:
+        by_robot: dict[str, list[dict]] = {}
+        for f in a.merge:
+            for r in json.load(open(f)):
+                by_robot.setdefault(r["robot"], []).append(r)
+        res = [merge(parts) for parts in by_robot.values()]
+        if a.json:
+            with open(a.json, "w") as fh:
+                json.dump(res, fh, indent=1)
+        for r in res:
+            print(f"{r['robot']}: seed {r['seed']}, cases {' '.join(f'{lo}–{hi}' for lo, hi in r['ranges'])}")
+        print(header, *map(row, res), sep="\n")
+        return
+    print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
+    if a.first_chunk < 0:
+        raise SystemExit(f"--first-chunk: expected >= 0, got {a.first_chunk}")
     if len(a.chunk) not in (1, len(a.robots)):
         raise SystemExit(f"--chunk: give one value or one per robot ({len(a.robots)}), got {len(a.chunk)}")
     chunks = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk
@@ -293,7 +387,7 @@ def main() -> None:
 
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
         res.append(run(r, a.cases // len(a.robots), chunks[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
-                       on_chunk=dump, curve=a.curve))
+                       on_chunk=dump, curve=a.curve, first_chunk=a.first_chunk))
         print(header, row(res[-1]), sep="\n", flush=True)
     print(header, *map(row, res), sep="\n")
 

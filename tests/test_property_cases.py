@@ -57,3 +57,44 @@ def test_recorded_failures_now_pass_the_outside_checks():
 def test_recorded_panda_failures_now_pass_the_outside_checks():
     """The 7-DOF arm (compiles in minutes on a 2-core CPU, hence slow): 1.70–2.88 s each."""
     _check_recorded("panda7", 4000, 3.2)
+
+
+def test_a_run_split_over_calls_draws_the_same_cases():
+    """``--first-chunk K`` continues a run cut short: its chunks are those of one long run."""
+    long = ps.chunks("rp", 3, 7)
+    _, second, third = next(long), next(long), next(long)
+    resumed = ps.chunks("rp", 3, 7, first_chunk=1)
+    for want in (second, third):
+        got = next(resumed)
+        for a, b in zip(jax.tree.leaves(want), jax.tree.leaves(got), strict=True):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="first_chunk"):
+        ps.chunks("rp", 3, 7, first_chunk=-1)
+
+
+def _part(first, cases, periods, unfinished, worst_taud, failures):
+    counts = {k: 0 for k in (*ps.KEYS, "nan", "unfinished", "empty")}
+    counts["unfinished"], counts["taud"] = unfinished, int(worst_taud > TOL)
+    worst = {k: 0.0 for k in ps.KEYS} | {"taud": worst_taud}
+    return {"robot": "rp", "seed": 3, "chunk": 4, "curve": 512, "tol": TOL, "steps": 12000,
+            "first_case": first, "cases": cases, "failed": len(failures), "violated": len(failures),
+            "seconds": 10.0, "counts": counts, "worst": worst,
+            "worst_cases": {"taud": {"case": failures[0]}} if worst_taud > TOL else {},
+            "failures": [{"case": c} for c in failures], "periods": {str(k): v for k, v in periods.items()}}
+
+
+def test_merge_adds_up_disjoint_ranges():
+    a = _part(0, 8, {2500: 3, 2600: 4}, 1, 0.0, [])
+    b = _part(8, 4, {2400: 1, 3000: 2, 2600: 1}, 0, 0.02, [9, 11])
+    m = ps.merge([b, a])  # any order
+    assert m["ranges"] == [[0, 8], [8, 12]] and m["cases"] == 12 and m["failed"] == 2
+    assert m["counts"]["unfinished"] == 1 and m["counts"]["taud"] == 1
+    assert m["worst"]["taud"] == 0.02 and m["worst_cases"]["taud"]["case"] == 9
+    assert [f["case"] for f in m["failures"]] == [9, 11]
+    t = [2.5] * 3 + [2.6] * 4 + [np.inf] + [2.4] + [3.0] * 2 + [2.6]
+    assert m["periods"] == {2400: 1, 2500: 3, 2600: 5, 3000: 2}
+    assert m["traversal_time_median"] == pytest.approx(np.median(t))
+    with pytest.raises(ValueError, match="overlap"):
+        ps.merge([a, _part(6, 4, {}, 0, 0.0, [])])
+    with pytest.raises(ValueError, match="seed"):
+        ps.merge([a, b | {"seed": 4}])
