@@ -2,6 +2,7 @@
 
     python benchmarks/property_suite.py [--cases 100000] [--chunk 2048 [512]] [--seed 0] [--robots rp panda7]
                                         [--json out.json] [--max-seconds S] [--curve 512] [--first-chunk K]
+                                        [--loops auto|rolled|unrolled] [--dynamics rnea|rnea_compact|mjx]
     python benchmarks/property_suite.py --merge a.json b.json [...] [--json out.json]
 
 A run may be split over calls (a device lent for minutes at a time): ``--first-chunk K`` skips
@@ -52,6 +53,7 @@ import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
 
 import jaxscale as js  # noqa: E402
+from jaxscale import _loops  # noqa: E402
 from jaxscale._path import _spline_fn  # noqa: E402
 
 DT = 1e-3
@@ -215,10 +217,15 @@ def chunks(name: str, chunk: int, seed: int, first_chunk: int = 0):
 
 
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
-        max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE, first_chunk: int = 0) -> dict:
+        max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE, first_chunk: int = 0,
+        loops: str = "auto", dynamics: str | None = None) -> dict:
     """Run ``n_cases`` cases in chunks, from chunk ``first_chunk`` of the seed's draws on;
-    ``on_chunk(result so far)`` after each chunk."""
-    robot = js.load_robot(name)
+    ``on_chunk(result so far)`` after each chunk. ``loops``: the bisections traced rolled or
+    unrolled (``auto``: by platform, jaxscale/_loops.py); ``dynamics``: ``js.load_robot``'s
+    (None: its default)."""
+    if loops not in ("auto", "rolled", "unrolled"):
+        raise ValueError(f"loops: 'auto', 'rolled' or 'unrolled', got {loops!r}")
+    robot = js.load_robot(name) if dynamics is None else js.load_robot(name, dynamics=dynamics)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
@@ -244,7 +251,8 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     while done < n_cases and time.perf_counter() - t0 < max_seconds:
         b = min(chunk, n_cases - done)
         c = next(cases)  # always a full chunk: one compiled shape
-        out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
+        with _loops.style(None if loops == "auto" else loops):  # read when the first chunk is traced
+            out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
         for i in range(b):
             vals, flags = recheck(out, c, i, m, d, coulomb, eps, tol)
             for k in KEYS:
@@ -266,7 +274,8 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         rate_ = done / (time.perf_counter() - t0)
         log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
         res = {"robot": name, "cases": done, "first_case": first, "steps": STEPS[name], "seed": seed, "tol": tol,
-               "curve": curve, "periods": dict(sorted(periods.items())),
+               "curve": curve, "loops": loops, "dynamics": dynamics or "default",
+               "periods": dict(sorted(periods.items())),
                "failed": failed, "violated": violated, "counts": dict(counts), "worst": dict(worst),
                "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0, "chunk": chunk,
                "failures": failures, "worst_cases": worst_case}
@@ -285,6 +294,8 @@ def merge(parts: list[dict]) -> dict:
     if not parts:
         raise ValueError("parts: nothing to merge")
     same = ("robot", "seed", "chunk", "curve", "tol", "steps")
+    parts = [{"loops": "auto", "dynamics": "default"} | p for p in parts]  # JSONs written before these options
+    same += ("loops", "dynamics")
     for p in parts:
         if "periods" not in p or "first_case" not in p:
             raise ValueError(f"parts: a {p['robot']} result without 'periods'/'first_case' "
@@ -354,6 +365,11 @@ def main() -> None:
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
     ap.add_argument("--first-chunk", type=int, default=0,
                     help="skip the seed's first K chunks (drawn and dropped): continue a run cut short")
+    ap.add_argument("--loops", default="auto", choices=["auto", "rolled", "unrolled"],
+                    help="the bisections rolled or unrolled (auto: by platform; the GPU's unrolled program "
+                         "compiles for minutes for the 7-DOF arm)")
+    ap.add_argument("--dynamics", default=None, choices=["rnea", "rnea_compact", "mjx"],
+                    help="js.load_robot's dynamics (default: its default)")
     ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                     help="add up these runs' JSONs (disjoint chunk ranges of one seed, per robot); no run")
     a = ap.parse_args()
@@ -387,7 +403,8 @@ def main() -> None:
 
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
         res.append(run(r, a.cases // len(a.robots), chunks[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
-                       on_chunk=dump, curve=a.curve, first_chunk=a.first_chunk))
+                       on_chunk=dump, curve=a.curve, first_chunk=a.first_chunk, loops=a.loops,
+                       dynamics=a.dynamics))
         print(header, row(res[-1]), sep="\n", flush=True)
     print(header, *map(row, res), sep="\n")
 
