@@ -293,9 +293,8 @@ def merge(parts: list[dict]) -> dict:
     """
     if not parts:
         raise ValueError("parts: nothing to merge")
-    same = ("robot", "seed", "chunk", "curve", "tol", "steps")
+    same = ("robot", "seed", "chunk", "curve", "tol", "steps", "loops", "dynamics")
     parts = [{"loops": "auto", "dynamics": "default"} | p for p in parts]  # JSONs written before these options
-    same += ("loops", "dynamics")
     for p in parts:
         if "periods" not in p or "first_case" not in p:
             raise ValueError(f"parts: a {p['robot']} result without 'periods'/'first_case' "
@@ -393,7 +392,7 @@ def main() -> None:
         raise SystemExit(f"--first-chunk: expected >= 0, got {a.first_chunk}")
     if len(a.chunk) not in (1, len(a.robots)):
         raise SystemExit(f"--chunk: give one value or one per robot ({len(a.robots)}), got {len(a.chunk)}")
-    chunks = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk
+    sizes = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk
     res = []
 
     def dump(partial):  # the JSON is rewritten after every chunk: a run cut short keeps its figures
@@ -402,7 +401,7 @@ def main() -> None:
                 json.dump(res + [partial], fh, indent=1)
 
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
-        res.append(run(r, a.cases // len(a.robots), chunks[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
+        res.append(run(r, a.cases // len(a.robots), sizes[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
                        on_chunk=dump, curve=a.curve, first_chunk=a.first_chunk, loops=a.loops,
                        dynamics=a.dynamics))
         print(header, row(res[-1]), sep="\n", flush=True)
