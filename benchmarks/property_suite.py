@@ -237,7 +237,6 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     worst_case: dict[str, dict] = {}  # the case of each worst excess, kept beyond MAX_RECORDS
     failed = 0
     violated = 0  # the issue's count: a limit beyond the tolerance, NaN, or not finished (no empty-only)
-    T = []
     periods: dict[int, int] = {}  # histogram of the traversal times in periods (finished cases)
     failures: list[dict] = []
 
@@ -266,7 +265,6 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
             violated += int(any(f != "empty" for f in flags))
             if flags and len(failures) < MAX_RECORDS:
                 failures.append(record(i, c, flags, vals, first + done))
-        T.extend(out["T"][:b].tolist())
         for x in out["T"][:b][np.isfinite(out["T"][:b])]:
             p = round(float(x) / DT)
             periods[p] = periods.get(p, 0) + 1
@@ -277,11 +275,18 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
                "curve": curve, "loops": loops, "dynamics": dynamics or "default",
                "periods": dict(sorted(periods.items())),
                "failed": failed, "violated": violated, "counts": dict(counts), "worst": dict(worst),
-               "traversal_time_median": float(np.median(T)), "seconds": time.perf_counter() - t0, "chunk": chunk,
+               "traversal_time_median": median_time(periods, counts["unfinished"]),
+               "seconds": time.perf_counter() - t0, "chunk": chunk,
                "failures": failures, "worst_cases": worst_case}
         if on_chunk is not None:
             on_chunk(res)
     return res
+
+
+def median_time(periods: dict, unfinished: int) -> float:
+    """Median traversal time [s] of a histogram of traversal periods, unfinished cases as +inf."""
+    t = np.repeat(np.array([int(n) for n in periods], float) * DT, list(periods.values()))
+    return float(np.median(np.concatenate([t, np.full(unfinished, np.inf)])))
 
 
 def merge(parts: list[dict]) -> dict:
@@ -324,9 +329,7 @@ def merge(parts: list[dict]) -> dict:
         for n, c in p["periods"].items():
             periods[int(n)] = periods.get(int(n), 0) + c
     out["periods"] = dict(sorted(periods.items()))
-    t = np.repeat(np.array(list(periods), float) * DT, list(periods.values()))
-    t = np.concatenate([t, np.full(out["counts"]["unfinished"], np.inf)])
-    out["traversal_time_median"] = float(np.median(t))
+    out["traversal_time_median"] = median_time(periods, out["counts"]["unfinished"])
     return out
 
 
@@ -388,8 +391,6 @@ def main() -> None:
         print(header, *map(row, res), sep="\n")
         return
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}")
-    if a.first_chunk < 0:
-        raise SystemExit(f"--first-chunk: expected >= 0, got {a.first_chunk}")
     if len(a.chunk) not in (1, len(a.robots)):
         raise SystemExit(f"--chunk: give one value or one per robot ({len(a.robots)}), got {len(a.chunk)}")
     sizes = a.chunk * len(a.robots) if len(a.chunk) == 1 else a.chunk

@@ -82,12 +82,15 @@ def diagnose(trajectory) -> list[Event]:
 
 def _first_check(mask, t, msg: str, **fmt) -> None:
     """``checkify.check`` that ``mask`` (runs × samples) is all False; the message gets the
-    run index, the time and ``fmt`` (arrays of the same shape) at the first True sample."""
+    run index, the time (unless ``t`` is None) and ``fmt`` (arrays of the same shape) at the
+    first True sample."""
     flat = jnp.reshape(mask, (-1,))
     i = jnp.argmax(flat)
     n = mask.shape[-1]
     at = {k: jnp.reshape(v, (-1,))[i] for k, v in fmt.items()}
-    checkify.check(~jnp.any(flat), msg, run=i // n, t=jnp.reshape(t, (-1,))[i], **at)
+    if t is not None:
+        at["t"] = jnp.reshape(t, (-1,))[i]
+    checkify.check(~jnp.any(flat), msg, run=i // n, **at)
 
 
 def check_trajectory(trajectory, *, allow_empty: bool = False, require_finished: bool = False) -> None:
@@ -162,18 +165,15 @@ def check_metrics(metrics, *, allow_empty: bool = False, require_finished: bool 
     """
     if max_violation is not None and not (isinstance(max_violation, (int, float)) and max_violation >= 0):
         raise ValueError(f"max_violation: a float >= 0 (fraction of each limit's range), got {max_violation!r}")
-    flat = lambda x: jnp.reshape(jnp.asarray(x), (-1,))  # noqa: E731
-
-    def check(mask, msg, **fmt):
-        i = jnp.argmax(mask)
-        checkify.check(~jnp.any(mask), msg, run=i, **{k: v[i] for k, v in fmt.items()})
-
-    check(flat(metrics.any_nan), "NaN in u, q, q̇ or the commanded torque in run {run}")
+    runs = lambda x: jnp.reshape(jnp.asarray(x), (-1, 1))  # noqa: E731  (one "sample" per run)
+    _first_check(runs(metrics.any_nan), None, "NaN in u, q, q̇ or the commanded torque in run {run}")
     if not allow_empty:
-        check(flat(metrics.any_empty), "an empty bound interval in run {run} (record its Signals to see when)")
+        _first_check(runs(metrics.any_empty), None,
+                     "an empty bound interval in run {run} (record its Signals to see when)")
     if require_finished:
-        check(~jnp.isfinite(flat(metrics.traversal_time)), "run {run} did not reach the path end")
+        _first_check(~jnp.isfinite(runs(metrics.traversal_time)), None, "run {run} did not reach the path end")
     if max_violation is not None:
         for name in _VIOLATIONS:
-            v = flat(getattr(metrics, name))
-            check(v > max_violation, f"{name} = {{value}} > max_violation = {max_violation} in run {{run}}", value=v)
+            v = runs(getattr(metrics, name))
+            msg = f"{name} = {{value}} > max_violation = {max_violation} in run {{run}}"
+            _first_check(v > max_violation, None, msg, value=v)
