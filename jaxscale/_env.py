@@ -25,3 +25,9 @@ def set_default_xla_flags(extra: str = "") -> None:
     flags = " ".join(f for f in (extra, cpu_fusion_flag()) if f)
     if flags:
         os.environ.setdefault("XLA_FLAGS", flags)
+
+
+if __name__ == "__main__":  # `python jaxscale/_env.py EXTRA...`: the XLA_FLAGS value it would set (for shell scripts)
+    import sys
+
+    print(" ".join(f for f in (*sys.argv[1:], cpu_fusion_flag()) if f))

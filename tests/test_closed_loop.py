@@ -7,11 +7,12 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from helpers import LONG_RUN
 
 import jaxscale as js
 
 RP = js.load_robot("rp")
-SIM = jax.jit(js.simulate, static_argnums=(2, 4))
+SIM = jax.jit(js.simulate, static_argnums=(2, 4), compiler_options=LONG_RUN)  # 5000–6000 periods a run
 
 
 def _c_forward(m, q, dq, tau, coulomb, eps=0.05):
@@ -174,7 +175,7 @@ def test_simulate_vmaps_over_gains_and_noise_keys_and_metrics_need_no_recording(
         c = dataclasses.replace(cl, controller=dataclasses.replace(cl.controller, kp=cl.controller.kp * g))
         return js.simulate(c, law, n, key, record=False)
 
-    batched = jax.tree.map(np.asarray, jax.jit(jax.vmap(run))(gains, keys))
+    batched = jax.tree.map(np.asarray, jax.jit(jax.vmap(run), compiler_options=LONG_RUN)(gains, keys))
     ref = jax.tree.map(np.asarray, SIM(cl, law, n, None, True))[1]  # gains 1.0, key PRNGKey(0), recorded
     for k in ref._fields:
         np.testing.assert_allclose(getattr(batched, k)[0], getattr(ref, k), rtol=1e-8, atol=1e-12, err_msg=k)

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from helpers import LONG_RUN
 
 import jaxscale as js
 
@@ -55,10 +56,9 @@ def test_panda_random_splines_all_five_limits():
                        feasibility_margin=margin)
         return js.scale(sc, js.constant_speed(2.0), 3000)
 
-    # LLVM level 1 for this one program, whatever conftest's level 0: it runs 4 × 3000 steps,
-    # and alone the test took 188 s at level 0, 117 s at 1, 127 s at 2 (set by XLA_FLAGS; the
-    # default is 3) and 134 s with this option
-    tr = jax.jit(jax.vmap(run), compiler_options={"xla_backend_optimization_level": 1})(batch, margins)
+    # LLVM level 1 (LONG_RUN) for this program of 4 × 3000 steps: alone the test took 188 s at
+    # level 0, 117 s at 1, 127 s at 2 (set by XLA_FLAGS; the default is 3), 134 s with the option
+    tr = jax.jit(jax.vmap(run), compiler_options=LONG_RUN)(batch, margins)
     s = tr.samples
     ratio = lambda x, lim: np.max(np.abs(np.asarray(x)) / np.asarray(lim.hi), axis=(1, 2))  # noqa: E731
     # Without the feasibility bound the acceleration interval turns empty or gets S⁻ > 0 at

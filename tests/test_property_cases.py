@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from helpers import LONG_RUN
 
 import jaxscale as js
 
@@ -36,7 +37,7 @@ def _check_recorded(name: str, n_steps: int, t_max: float) -> None:
     robot = js.load_robot(name)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
-    fn = jax.jit(jax.vmap(lambda cc: ps.run_chunk(robot, cc, n_steps)))
+    fn = jax.jit(jax.vmap(lambda cc: ps.run_chunk(robot, cc, n_steps)), compiler_options=LONG_RUN)
     out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
     failed = {}
     for i, r in enumerate(records):

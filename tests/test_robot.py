@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from helpers import LONG_RUN
 
 import jaxscale as js
 
@@ -102,7 +103,7 @@ FULL_LIMITS = js.JointLimits(
 
 def test_paper_full_problem_every_limit_met_rechecked_outside():
     sc = js.Scaler(js.rp_ellipse(), FULL_LIMITS, dt=1e-3, robot=ROBOT, lookahead_points=16)
-    tr = jax.jit(js.scale, static_argnums=2)(sc, js.paper_time_law(), 6000)
+    tr = jax.jit(js.scale, static_argnums=2, compiler_options=LONG_RUN)(sc, js.paper_time_law(), 6000)
     s = tr.samples
     T = float(tr.traversal_time)
     assert np.isfinite(T) and T < 5.5
