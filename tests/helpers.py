@@ -1,6 +1,7 @@
 """Shared, compiled-once helpers for the tests."""
 
 import functools
+import os
 
 import jax
 import jax.numpy as jnp
@@ -8,11 +9,13 @@ import numpy as np
 
 import jaxscale as js
 
-# For ``jax.jit(..., compiler_options=LONG_RUN)``: LLVM level 1 for one program, whatever
-# conftest's level 0 (XLA's HLO passes and fusion are the same at both). For the programs
-# that run thousands of periods, level 0's slower code costs more than level 1's longer
-# compile: test_property_cases' recorded cases took 129 s alone at level 0, 88 s at 1.
-LONG_RUN = {"xla_backend_optimization_level": 1}
+# For ``jax.jit(..., compiler_options=LONG_RUN)``: LLVM level 1 for one program where
+# conftest set level 0 (XLA's HLO passes and fusion are the same at both); a user's own
+# XLA_FLAGS are left alone. For the programs that run thousands of periods, level 0's slower
+# code costs more than level 1's longer compile: test_property_cases' recorded cases took
+# 129 s alone at level 0, 88 s at 1.
+LONG_RUN = ({"xla_backend_optimization_level": 1}
+            if "--xla_backend_optimization_level=0" in os.environ.get("XLA_FLAGS", "") else {})
 
 
 @functools.partial(jax.jit, static_argnames=())
