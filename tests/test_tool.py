@@ -8,7 +8,6 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from helpers import LONG_RUN
 
 import jaxscale as js
 
@@ -159,7 +158,7 @@ def rp_line_runs(rp_line):
     """The RP line scaled with a 0.8 m/s reference against a 0.5 m/s tool limit, without and
     with the velocity look-ahead."""
     _, path = rp_line
-    scale = jax.jit(js.scale, static_argnums=2, compiler_options=LONG_RUN)
+    scale = jax.jit(js.scale, static_argnums=2)
     out = {}
     for n_ahead in (0, 16):
         scaler = js.Scaler(path, RP_LIMITS, dt=DT, tool_limits=RP_TOOL, lookahead_points=n_ahead)
@@ -219,7 +218,7 @@ def test_with_tool_limits_a_joint_space_path(rp):
     path = js.with_tool(js.spline_path(np.array([[0.0, 0.3], [0.6, 0.8], [1.2, 0.4], [1.8, 0.7]])), robot)
     tool = js.ToolLimits(v=sym([0.6, 0.6, np.inf, np.inf, np.inf, 1.5]))
     scaler = js.Scaler(path, RP_LIMITS, dt=DT, tool_limits=tool, lookahead_points=16)
-    tr = jax.jit(js.scale, static_argnums=2, compiler_options=LONG_RUN)(scaler, js.constant_speed(2.0), 3000)
+    tr = jax.jit(js.scale, static_argnums=2)(scaler, js.constant_speed(2.0), 3000)
     s = jax.tree.map(np.asarray, tr.samples)
     assert np.isfinite(float(tr.traversal_time)) and not bool(tr.any_empty)
     n = int(np.argmax(s.done))
