@@ -20,9 +20,14 @@ def cpu_fusion_flag() -> str:
     return "--xla_cpu_use_fusion_emitters=false" if (major, minor) < (0, 11) else ""
 
 
+def default_xla_flags(extra: str = "") -> str:
+    """The XLA_FLAGS value the package sets: ``extra`` and the CPU fusion flag."""
+    return " ".join(f for f in (extra, cpu_fusion_flag()) if f)
+
+
 def set_default_xla_flags(extra: str = "") -> None:
     """Set XLA_FLAGS (unless the user set it) before jax is imported."""
-    flags = " ".join(f for f in (extra, cpu_fusion_flag()) if f)
+    flags = default_xla_flags(extra)
     if flags:
         os.environ.setdefault("XLA_FLAGS", flags)
 
@@ -30,4 +35,4 @@ def set_default_xla_flags(extra: str = "") -> None:
 if __name__ == "__main__":  # `python jaxscale/_env.py EXTRA...`: the XLA_FLAGS value it would set (for shell scripts)
     import sys
 
-    print(" ".join(f for f in (*sys.argv[1:], cpu_fusion_flag()) if f))
+    print(default_xla_flags(" ".join(sys.argv[1:])))
