@@ -207,8 +207,9 @@ def throughput(prob, which, batch, n_steps, repeats):
     # each path's scaler, velocity curve included, is built inside the timed program
     fn = jax.jit(jax.vmap(lambda p: js.scale(make_scaler(p, prob, which, 0.1), law, n_steps).traversal_time))
     t0 = time.perf_counter()
-    jax.block_until_ready(fn(stacked))
+    fn = fn.lower(stacked).compile()  # compile alone (the first call would also run the whole batch)
     compile_s = time.perf_counter() - t0
+    assert bool(np.all(np.isfinite(np.asarray(fn(stacked))))), "a path of the batch did not reach its end"
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
