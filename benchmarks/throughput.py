@@ -6,7 +6,8 @@
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16, a batch of
 different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
 ``--steps`` periods by ``scale_batch`` (vmap, batch axis sharded over the visible devices).
-Compile time is reported apart; the run time is the median of ``--repeats`` runs.
+The first call (compile plus one run of the batch) is reported apart; the run time is the
+median of ``--repeats`` runs after it.
 ``--loops`` traces the bisections rolled or unrolled (``auto``: by platform, the package's
 default; see jaxscale/_loops.py) to compare the two on one device.
 """
@@ -83,7 +84,7 @@ def main() -> None:
     ap.add_argument("--loops", nargs="*", default=["auto"], choices=["auto", "rolled", "unrolled"])
     a = ap.parse_args()
     print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
-    print("| robot | dynamics | loops | dtype | batch | path-steps/s | compile [s] |")
+    print("| robot | dynamics | loops | dtype | batch | path-steps/s | first call: compile + run [s] |")
     print("|---|---|---|---|---|---|---|")
     for name in a.robots:
         for dyn in a.dynamics:
