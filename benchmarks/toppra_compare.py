@@ -18,6 +18,10 @@ Every output is re-checked outside the method: sampled at 1 kHz (TOPP-RA's splin
 10 kHz, 10× denser), q̇, q̈ from the method's own derivatives, q⃛ and τ̇ by finite differences,
 τ by ``mj_inverse``. Violations are max (x − hi)⁺, (lo − x)⁺ over the run as a fraction of
 the limit's range.
+
+Throughput: the vmapped ``scale`` is compiled ahead of time ("compile [s]" is compilation
+alone); ``--repeats`` runs are then timed, the first of them also checking that every path
+of the batch reached its end; paths/s is batch / median run time.
 """
 
 from __future__ import annotations
@@ -209,12 +213,16 @@ def throughput(prob, which, batch, n_steps, repeats):
     t0 = time.perf_counter()
     fn = fn.lower(stacked).compile()  # compile alone (the first call would also run the whole batch)
     compile_s = time.perf_counter() - t0
-    assert bool(np.all(np.isfinite(np.asarray(fn(stacked))))), "a path of the batch did not reach its end"
-    times = []
-    for _ in range(repeats):
+
+    def timed_run() -> tuple[float, np.ndarray]:
         t0 = time.perf_counter()
-        jax.block_until_ready(fn(stacked))
-        times.append(time.perf_counter() - t0)
+        T = np.asarray(fn(stacked))  # the copy to the host waits for the device
+        return time.perf_counter() - t0, T
+
+    # already compiled, so the first run is timed too (a batch of 10 000 runs for minutes on a GPU)
+    first, T = timed_run()
+    assert bool(np.all(np.isfinite(T))), "a path of the batch did not reach its end"
+    times = [first] + [timed_run()[0] for _ in range(repeats - 1)]
     return batch / statistics.median(times), compile_s
 
 

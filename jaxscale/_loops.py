@@ -18,6 +18,8 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator
 
+import jax
+import jax.numpy as jnp
 from jax import lax
 
 _STYLE: str | None = None  # None: by platform; "rolled" or "unrolled": forced
@@ -65,3 +67,36 @@ def rounds(n: int, body: Callable, init, until_converged: Callable | None = None
     if _STYLE == "unrolled":
         return unrolled(init)
     return lax.platform_dependent(init, cpu=rolled, default=unrolled)
+
+
+def tied_carry(init, *deps):
+    """``init`` with every leaf made to depend on the traced leaves of ``deps`` (values unchanged).
+
+    Under ``vmap`` and ``jvp``, ``lax.scan`` finds which carries are batched, or have a
+    tangent, by a fixpoint: each pass transforms the whole body again. A carry that starts as
+    a constant (a rest state) and depends on the inputs after one period costs one more pass
+    of each transformation; tying the initial carry to the inputs makes the first pass the
+    last. (The tuning objective's 300-period closed loop under ``vmap(jvp(vmap(...)))`` was
+    transformed 2 + 3 + 3 times.) The tie adds −0.0 (a sum of the inputs' finite entries
+    times zero) to floats and ``False`` to booleans and integers, so values and derivatives
+    are exactly those of ``init``.
+    """
+    leaves = [x for x in jax.tree.leaves(deps)
+              if isinstance(x, jax.core.Tracer) and jnp.issubdtype(x.dtype, jnp.inexact)]
+    if not leaves:
+        return init
+    # −0.0, the exact identity of + (x + −0 = x for every x, −0 included)
+    zero = -jnp.abs(sum(jnp.sum(jnp.where(jnp.isfinite(x), x, 0) * 0).real.astype(jnp.float32) for x in leaves))
+    flag = zero != 0  # False, but traced like the inputs
+
+    def tie(x):
+        x = jnp.asarray(x)
+        if jnp.issubdtype(x.dtype, jnp.inexact):
+            return x + zero.astype(x.dtype)
+        if x.dtype == jnp.bool_:
+            return x | flag
+        if jnp.issubdtype(x.dtype, jnp.integer):
+            return x + flag.astype(x.dtype)
+        return x  # PRNG keys and the like: left to the fixpoint
+
+    return jax.tree.map(tie, init)

@@ -1052,7 +1052,7 @@ def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Tr
     if not isinstance(n_steps, int) or n_steps < 1:
         raise ValueError(f"n_steps: must be a positive int (static under jit), got {n_steps!r}")
     dtype = jnp.result_type(u0, float)
-    state = scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0)
+    state = _loops.tied_carry(scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0), scaler, time_law, u0, t0)
     u_end = scaler.path.u_end
 
     def body(st, _):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -51,3 +53,45 @@ def test_scaler_trajectory_is_the_same_with_unrolled_loops():
     assert loops["rolled"] >= 3 and loops["unrolled"] == 0, loops
     assert np.all(np.isfinite(out["rolled"])) and np.ptp(out["rolled"][1]) > 0
     np.testing.assert_allclose(out["unrolled"], out["rolled"], rtol=1e-12, atol=1e-12)
+
+
+def test_tied_carry_keeps_every_value_and_derivative():
+    """The tie changes no bit of the carry (−0.0, ±inf, nan, integers, booleans), even with
+    non-finite inputs, adds nothing to derivatives, and makes the carry batched under vmap."""
+    init = (jnp.asarray([0.0, -0.0, 1.5, jnp.inf, -jnp.inf, jnp.nan]), jnp.asarray([3, -2], jnp.int32),
+            jnp.asarray([True, False]), jnp.asarray(-0.0, jnp.float32))
+    deps = jnp.asarray([1.0, jnp.inf, jnp.nan, -2.0])
+    out = jax.jit(lambda d: _loops.tied_carry(init, d))(deps)
+    for x, y in zip(init, out, strict=True):
+        assert x.dtype == y.dtype and x.shape == y.shape
+        assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
+    batched = jax.vmap(lambda d: _loops.tied_carry(init, d))(jnp.stack([deps, 2 * deps, 3 * deps]))
+    assert all(x.shape == (3, *y.shape) for x, y in zip(batched, init, strict=True))
+    jac = jax.jacfwd(lambda d: _loops.tied_carry((jnp.zeros(2), 2.0 * d[0]), d))(deps)
+    np.testing.assert_array_equal(jac[0], np.zeros((2, 4)))
+    np.testing.assert_array_equal(jac[1], [2.0, 0.0, 0.0, 0.0])
+    assert _loops.tied_carry(init, np.ones(2)) is init  # nothing traced: nothing to tie to
+
+
+def test_vmapped_scale_batches_its_scan_body_once():
+    """scale's initial state (u = 0 at rest) is tied to the scaler, so vmap batches the
+    period's body in one pass of scan's fixpoint instead of two (docs/benchmarks.md, CI time)."""
+    batching = pytest.importorskip("jax._src.interpreters.batching")
+    sizes = []
+    original = batching.batch_jaxpr
+
+    def counting(jaxpr, *args, **kwargs):
+        sizes.append(len(jaxpr.jaxpr.eqns))
+        return original(jaxpr, *args, **kwargs)
+
+    sc = js.Scaler(js.rp_ellipse(), js.rp_limits()._replace(tau=None, taud=None), dt=1e-3)
+    law = js.constant_speed(1.0)
+    limits = jax.tree.map(lambda x: jnp.stack([x, 0.9 * x]), sc.limits)
+    batching.batch_jaxpr = counting
+    try:
+        jax.make_jaxpr(jax.vmap(lambda lim: js.scale(dataclasses.replace(sc, limits=lim), law, 20).traversal_time))(
+            limits)
+    finally:
+        batching.batch_jaxpr = original
+    assert sizes, "scan's batching rule no longer calls batching.batch_jaxpr"
+    assert sizes.count(max(sizes)) == 1, sorted(sizes)[-4:]
