@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from jax import lax
 
 _STYLE: str | None = None  # None: by platform; "rolled" or "unrolled": forced
+_TRACER = getattr(jax.core, "Tracer", jax.Array)  # only traced inputs can be batched or carry tangents
 
 
 @contextlib.contextmanager
@@ -82,7 +83,7 @@ def tied_carry(init, *deps):
     are exactly those of ``init``.
     """
     leaves = [x for x in jax.tree.leaves(deps)
-              if isinstance(x, jax.core.Tracer) and jnp.issubdtype(x.dtype, jnp.inexact)]
+              if isinstance(x, _TRACER) and jnp.issubdtype(x.dtype, jnp.inexact)]
     if not leaves:
         return init
     # −0.0, the exact identity of + (x + −0 = x for every x, −0 included)
