@@ -107,6 +107,14 @@ class ScalerState(NamedTuple):
     t_error: Array | float = 0.0
 
 
+def tied_state(state: ScalerState, *deps) -> ScalerState:
+    """``state`` tied to ``deps`` for a loop's initial carry (``_loops.tied_carry``), except
+    the clock (t, its rounding error), which depends on t0 and dt only: tying it would give
+    the time law's evaluation a tangent or a batch axis it does not need."""
+    tied = _loops.tied_carry(state._replace(t=None, t_error=None), *deps)
+    return tied._replace(t=state.t, t_error=state.t_error)
+
+
 def advance_clock(state: ScalerState, dt) -> tuple[Array, Array]:
     """(t + dt, its rounding error) of ``state``'s clock, in its dtype: Kahan's compensated
     sum, so that in float32 the clock keeps one rounding of the exact t0 + k·dt instead of k
@@ -1052,7 +1060,7 @@ def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Tr
     if not isinstance(n_steps, int) or n_steps < 1:
         raise ValueError(f"n_steps: must be a positive int (static under jit), got {n_steps!r}")
     dtype = jnp.result_type(u0, float)
-    state = _loops.tied_carry(scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0), scaler, time_law, u0, t0)
+    state = tied_state(scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0), scaler, time_law, u0)
     u_end = scaler.path.u_end
 
     def body(st, _):

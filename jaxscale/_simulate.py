@@ -29,7 +29,7 @@ from ._filter import Bounds, FilterState
 from ._loops import tied_carry
 from ._path import Path, path_derivatives
 from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, sensor_init
-from ._scaler import Scaler, ScalerState, advance_clock, reference_at, scaler_init, scaler_step
+from ._scaler import Scaler, ScalerState, advance_clock, reference_at, scaler_init, scaler_step, tied_state
 from ._timelaw import TimeLaw
 from ._validate import check_finite, check_scaler, check_time_law
 
@@ -267,7 +267,9 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
     carry = _Carry(scaler_init(cl.scaler, jnp.zeros((), dtype)), plant_init(cl.plant, q0),
                    sensor_init(q0, key), jnp.zeros_like(q0))
     carry = carry._replace(tau_cmd=cl.controller.model.inverse_dynamics(q0, 0 * q0, 0 * q0))
-    carry = tied_carry(carry, cl, time_law)
+    # tied to the inputs: one pass of scan's fixpoint under vmap and jvp (_loops.tied_carry)
+    tied = tied_carry(carry._replace(scaler=None), cl, time_law)
+    carry = tied._replace(scaler=tied_state(carry.scaler, cl, time_law))
 
     if record:
         def body(c, _):
