@@ -86,8 +86,16 @@ def tied_carry(init, *deps):
               if isinstance(x, _TRACER) and jnp.issubdtype(x.dtype, jnp.inexact)]
     if not leaves:
         return init
-    # −0.0, the exact identity of + (x + −0 = x for every x, −0 included)
-    zero = -jnp.abs(sum(jnp.sum(jnp.where(jnp.isfinite(x), x, 0) * 0).real.astype(jnp.float32) for x in leaves))
+    # one concatenation per dtype keeps the tie at a few operations however many leaves
+    # (a closed loop has ~400)
+    groups: dict = {}
+    for x in leaves:
+        groups.setdefault(x.dtype, []).append(jnp.ravel(x))
+    total = 0.0
+    for xs in groups.values():
+        v = jnp.concatenate(xs)
+        total = total + jnp.sum(jnp.where(jnp.isfinite(v), v, 0) * 0).real.astype(jnp.float32)
+    zero = -jnp.abs(total)  # −0.0, the exact identity of + (x + −0 = x for every x, −0 included)
     flag = zero != 0  # False, but traced like the inputs
 
     def tie(x):
