@@ -70,8 +70,9 @@ def rounds(n: int, body: Callable, init, until_converged: Callable | None = None
     return lax.platform_dependent(init, cpu=rolled, default=unrolled)
 
 
-def tied_carry(init, *deps):
-    """``init`` with every leaf made to depend on the traced leaves of ``deps`` (values unchanged).
+def tie_to(*deps) -> Callable:
+    """A function that returns its pytree with every leaf made to depend on the traced leaves
+    of ``deps`` (values unchanged): for a loop's initial carry.
 
     Under ``vmap`` and ``jvp``, ``lax.scan`` finds which carries are batched, or have a
     tangent, by a fixpoint: each pass transforms the whole body again. A carry that starts as
@@ -80,12 +81,12 @@ def tied_carry(init, *deps):
     last. (The tuning objective's 300-period closed loop under ``vmap(jvp(vmap(...)))`` was
     transformed 2 + 3 + 3 times.) The tie adds −0.0 (a sum of the inputs' finite entries
     times zero) to floats and ``False`` to booleans and integers, so values and derivatives
-    are exactly those of ``init``.
+    are exactly those of the pytree. Computed once, it ties any number of pytrees.
     """
     leaves = [x for x in jax.tree.leaves(deps)
               if isinstance(x, _TRACER) and jnp.issubdtype(x.dtype, jnp.inexact)]
     if not leaves:
-        return init
+        return lambda tree: tree
     # one concatenation per dtype keeps the tie at a few operations however many leaves
     # (a closed loop has ~400)
     groups: dict = {}
@@ -108,4 +109,4 @@ def tied_carry(init, *deps):
             return x + flag.astype(x.dtype)
         return x  # PRNG keys and the like: left to the fixpoint
 
-    return jax.tree.map(tie, init)
+    return lambda tree: jax.tree.map(tie, tree)

@@ -107,12 +107,11 @@ class ScalerState(NamedTuple):
     t_error: Array | float = 0.0
 
 
-def tied_state(state: ScalerState, *deps) -> ScalerState:
-    """``state`` tied to ``deps`` for a loop's initial carry (``_loops.tied_carry``), except
+def tied_state(state: ScalerState, tie) -> ScalerState:
+    """``state`` passed through ``tie`` (``_loops.tie_to``) for a loop's initial carry, except
     the clock (t, its rounding error), which depends on t0 and dt only: tying it would give
     the time law's evaluation a tangent or a batch axis it does not need."""
-    tied = _loops.tied_carry(state._replace(t=None, t_error=None), *deps)
-    return tied._replace(t=state.t, t_error=state.t_error)
+    return tie(state._replace(t=None, t_error=None))._replace(t=state.t, t_error=state.t_error)
 
 
 def advance_clock(state: ScalerState, dt) -> tuple[Array, Array]:
@@ -1060,7 +1059,7 @@ def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Tr
     if not isinstance(n_steps, int) or n_steps < 1:
         raise ValueError(f"n_steps: must be a positive int (static under jit), got {n_steps!r}")
     dtype = jnp.result_type(u0, float)
-    state = tied_state(scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0), scaler, time_law, u0)
+    state = tied_state(scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0), _loops.tie_to(scaler, time_law, u0))
     u_end = scaler.path.u_end
 
     def body(st, _):

@@ -26,7 +26,7 @@ from jax import lax
 from . import _bounds
 from ._controller import Controller
 from ._filter import Bounds, FilterState
-from ._loops import tied_carry
+from ._loops import tie_to
 from ._path import Path, path_derivatives
 from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, sensor_init
 from ._scaler import Scaler, ScalerState, advance_clock, reference_at, scaler_init, scaler_step, tied_state
@@ -267,9 +267,9 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
     carry = _Carry(scaler_init(cl.scaler, jnp.zeros((), dtype)), plant_init(cl.plant, q0),
                    sensor_init(q0, key), jnp.zeros_like(q0))
     carry = carry._replace(tau_cmd=cl.controller.model.inverse_dynamics(q0, 0 * q0, 0 * q0))
-    # tied to the inputs: one pass of scan's fixpoint under vmap and jvp (_loops.tied_carry)
-    tied = tied_carry(carry._replace(scaler=None), cl, time_law)
-    carry = tied._replace(scaler=tied_state(carry.scaler, cl, time_law))
+    # tied to the inputs: one pass of scan's fixpoint under vmap and jvp (_loops.tie_to)
+    tie = tie_to(cl, time_law)
+    carry = tie(carry._replace(scaler=None))._replace(scaler=tied_state(carry.scaler, tie))
 
     if record:
         def body(c, _):
@@ -292,6 +292,6 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
     zero = jnp.zeros((), dtype)
     inf = jnp.asarray(jnp.inf, dtype)
     init = Metrics(*(zero,) * len(_MAX), jnp.zeros((), jnp.int32), inf, inf, jnp.zeros((), bool), jnp.zeros((), bool))
-    init = tied_carry(init, cl, time_law)
+    init = tie(init)
     (_, m), _ = lax.scan(body_r, (carry, init), None, length=n_steps)
     return _finish(m)

@@ -55,22 +55,22 @@ def test_scaler_trajectory_is_the_same_with_unrolled_loops():
     np.testing.assert_allclose(out["unrolled"], out["rolled"], rtol=1e-12, atol=1e-12)
 
 
-def test_tied_carry_keeps_every_value_and_derivative():
+def test_tie_keeps_every_value_and_derivative():
     """The tie changes no bit of the carry (−0.0, ±inf, nan, integers, booleans), even with
     non-finite inputs, adds nothing to derivatives, and makes the carry batched under vmap."""
     init = (jnp.asarray([0.0, -0.0, 1.5, jnp.inf, -jnp.inf, jnp.nan]), jnp.asarray([3, -2], jnp.int32),
             jnp.asarray([True, False]), jnp.asarray(-0.0, jnp.float32))
     deps = jnp.asarray([1.0, jnp.inf, jnp.nan, -2.0])
-    out = jax.jit(lambda d: _loops.tied_carry(init, d))(deps)
+    out = jax.jit(lambda d: _loops.tie_to(d)(init))(deps)
     for x, y in zip(init, out, strict=True):
         assert x.dtype == y.dtype and x.shape == y.shape
         assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
-    batched = jax.vmap(lambda d: _loops.tied_carry(init, d))(jnp.stack([deps, 2 * deps, 3 * deps]))
+    batched = jax.vmap(lambda d: _loops.tie_to(d)(init))(jnp.stack([deps, 2 * deps, 3 * deps]))
     assert all(x.shape == (3, *y.shape) for x, y in zip(batched, init, strict=True))
-    jac = jax.jacfwd(lambda d: _loops.tied_carry((jnp.zeros(2), 2.0 * d[0]), d))(deps)
+    jac = jax.jacfwd(lambda d: _loops.tie_to(d)((jnp.zeros(2), 2.0 * d[0])))(deps)
     np.testing.assert_array_equal(jac[0], np.zeros((2, 4)))
     np.testing.assert_array_equal(jac[1], [2.0, 0.0, 0.0, 0.0])
-    assert _loops.tied_carry(init, np.ones(2)) is init  # nothing traced: nothing to tie to
+    assert _loops.tie_to(np.ones(2))(init) is init  # nothing traced: nothing to tie to
 
 
 def test_vmapped_scale_batches_its_scan_body_once():
