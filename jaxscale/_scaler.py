@@ -280,6 +280,7 @@ def estimate_bounds(scaler: Scaler, u, du, ddu, measurement=None, watch=None):
     return report, d, extra
 
 
+_EXP_ROUNDS = 6  # of the feasibility search's rounds, those on the exponent (:func:`_feasible_speed`)
 _CREEP = 1e-3  # u/s: the feasibility bound R̃⁺ is not lowered below this where the rows admit ü = 0
 _ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
 _RAMP_POINTS = 4  # the look-ahead reads the ramp ü → 0 at 4 points: 3 inside it (velocity, S⁺, jerk), its end (jerk)
@@ -538,7 +539,15 @@ def _speed_terms(scaler: Scaler, d):
 
 
 def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40, st=None):
-    """Largest u̇ ≤ v_max keeping [−κm, κm] ⊂ [S⁻, S⁺] (see ``Scaler.feasibility_margin``)."""
+    """Largest u̇ ≤ v_max keeping [−κm, κm] ⊂ [S⁻, S⁺] (see ``Scaler.feasibility_margin``).
+
+    ``iters`` rounds in all: _EXP_ROUNDS on the exponent (u̇ = v_max·2^e, e ∈ [−2^_EXP_ROUNDS, 0])
+    bracket the answer within a factor 2, the rest halve that bracket, so its relative
+    error is at most 2^(_EXP_ROUNDS − iters) ≈ 5.8e-11 whatever v_max is (for answers above
+    v_max·2^−64). A plain bisection of [0, v_max] errs by v_max·2^−iters: with torque limits
+    and no velocity rows v_max is ``BIG`` = 1e10, and R̃⁺ of the paper's torque-only scaler
+    came out up to 0.009 (0.39 %) low. Either way the result is on the feasible side.
+    """
     v_max = jnp.clip(v_max, 0.0, _bounds.BIG)
     st = _speed_terms(scaler, d) if st is None else st
     zero = jnp.zeros_like(v_max)
@@ -549,13 +558,24 @@ def _feasible_speed(scaler: Scaler, d, v_max, iters: int = 40, st=None):
         iv = _acc_interval(scaler, d, v, st)
         return (iv.lo <= -m) & (iv.hi >= m) & ~iv.empty
 
+    def halve_exponent(c):
+        e_lo, e_hi = c
+        e = (e_lo + e_hi) // 2
+        good = ok(jnp.ldexp(v_max, e))
+        return jnp.where(good, e, e_lo), jnp.where(good, e_hi, e)
+
     def body(c):
         lo, hi = c
         mid = 0.5 * (lo + hi)
         good = ok(mid)
         return jnp.where(good, mid, lo), jnp.where(good, hi, mid)
 
-    lo, _ = _loops.rounds(iters, body, (zero, v_max), unroll=4)
+    n_exp = min(_EXP_ROUNDS, iters)
+    floor = -(2**_EXP_ROUNDS)  # not tested: below v_max·2^floor nothing is known to be feasible
+    e0 = jnp.zeros(jnp.shape(v_max), jnp.int32)
+    e_lo, e_hi = _loops.rounds(n_exp, halve_exponent, (e0 + floor, e0))
+    lo = jnp.where(e_lo > floor, jnp.ldexp(v_max, e_lo), zero)
+    lo, _ = _loops.rounds(iters - n_exp, body, (lo, jnp.ldexp(v_max, e_hi)), unroll=4)
     v = jnp.where(ok(v_max), v_max, lo)
     # A near-stop point of the path (f' → 0 for every joint at one u): m grows like 1/|f'|
     # (the torque rows allow any ü when M f' → 0) while the torque-rate margin rows at speed

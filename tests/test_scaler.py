@@ -210,6 +210,63 @@ def test_closed_form_braking_speed_solves_the_braking_distance():
     np.testing.assert_allclose(v32, lo, rtol=2e-6, atol=1e-6)
 
 
+def test_feasibility_bound_without_velocity_rows_is_exact_to_its_precision():
+    """R̃⁺ with torque limits only (no velocity rows, so the search starts from v_max = BIG)
+    against a numpy bisection of MuJoCo's C inverse dynamics: at speed v, τ is affine in ü
+    and R̃⁺ is the largest v whose ü interval holds [−m, m] (m: the feasibility margin).
+    A bisection of [0, BIG] erred by BIG·2⁻⁴⁰ ≈ 0.009 (0.4 %); float32 to its precision."""
+    mujoco = pytest.importorskip("mujoco")
+    from jaxscale._scaler import _speed_terms, _velocity_bound
+
+    robot = js.perturb_robot(js.load_robot("rp"), damping=0.0, coulomb=0.0)
+    tau = js.limit([-20.0, -20.0], [20.0, 20.0])
+    sc = js.Scaler(js.rp_ellipse(), js.JointLimits(tau=tau), robot=robot)
+    u = np.linspace(0.0, float(sc.path.u_end), 13)[:-1] + 0.01
+
+    def bound(u):
+        d = js.path_derivatives(sc.path, u)
+        return _velocity_bound(sc, d, jnp.zeros_like(u), _speed_terms(sc, d))
+
+    got = np.asarray(jax.jit(jax.vmap(bound))(jnp.asarray(u)))
+    got32 = np.asarray(jax.jit(jax.vmap(bound))(jnp.asarray(u, jnp.float32)))
+
+    m = js.mj_model("rp")
+    m.dof_damping[:] = 0.0
+    data = mujoco.MjData(m)
+
+    def inverse(q, dq, ddq):
+        data.qpos[:], data.qvel[:], data.qacc[:] = q, dq, ddq
+        mujoco.mj_inverse(m, data)
+        return data.qfrc_inverse.copy()
+
+    lo, hi = np.asarray(tau.lo), np.asarray(tau.hi)
+    want = []
+    for ui in u:
+        f, f1, f2 = (np.asarray(x, float) for x in js.path_derivatives(sc.path, jnp.asarray(ui))[:3])
+
+        def interval(v):  # the ü with lo ≤ τ0 + a·ü ≤ hi for both joints
+            t0 = inverse(f, f1 * v, f2 * v * v)
+            a = inverse(f, f1 * v, f2 * v * v + f1) - t0
+            with np.errstate(divide="ignore"):  # a joint with a = 0 bounds no ü
+                e1, e2 = (lo - t0) / a, (hi - t0) / a
+            return np.max(np.minimum(e1, e2)), np.min(np.maximum(e1, e2))
+
+        s_lo, s_hi = interval(0.0)
+        margin = sc.feasibility_margin * max(min(-s_lo, s_hi), 0.0)
+        a_, b_ = 0.0, 1e10
+        for _ in range(200):
+            mid = 0.5 * (a_ + b_)
+            s_lo, s_hi = interval(mid)
+            good = s_lo <= -margin and s_hi >= margin
+            a_, b_ = (mid, b_) if good else (a_, mid)
+        want.append(a_)
+    want = np.asarray(want)
+    assert np.all((want > 0.5) & (want < 10.0))  # the torque rows bind, far below v_max
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    assert np.all(got <= want * (1 + 1e-12))  # on the feasible side
+    np.testing.assert_allclose(got32, want, rtol=2e-5)
+
+
 def test_max_speed_to_brake_derivatives_match_central_differences():
     """The custom derivative rule of _max_speed_to_brake (implicit function of the braking
     distance; dv = dw where δ = 0), forward and reverse, against central differences of the
