@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import statistics
 import time
 
@@ -50,14 +51,13 @@ def cuts(variant: str):
 
 
 def scalers(paths, prob, variant: str):
-    lim = tc.subset(prob["limits"], "all")
-    la = 0 if variant == "no-lookahead" else 16
-    curve = variant in ("full", "feasibility-1")
+    """The batch's scalers: toppra_compare's own (``make_scaler``), with the variant's parts removed."""
 
     def make(p):
-        sc = js.Scaler(p, lim, dt=tc.DT, robot=prob["robot"], lookahead_points=la, lookahead_safety=tc.SAFETY,
-                       feasibility_margin=0.1)
-        return js.with_velocity_curve(sc, tc.CURVE) if curve else sc
+        sc = tc.make_scaler(p, prob, "all", 0.1)
+        if variant in ("no-curve", "no-lookahead"):
+            sc = dataclasses.replace(sc, velocity_curve=None, curve_refine=1)  # its construction is then dead code
+        return dataclasses.replace(sc, lookahead_points=0) if variant == "no-lookahead" else sc
 
     return jax.block_until_ready(jax.jit(jax.vmap(make))(paths))
 
