@@ -651,26 +651,62 @@ def _curve_grid(scaler: Scaler, n: int, dtype):
     return jnp.linspace(0.0, 1.0, n, dtype=dtype) * scaler.path.u_end
 
 
+_CURVE_WINDOW = 128  # braking cells taken one by one from the cell holding u_{k+1} on
+_CURVE_BLOCK = 8  # cells beyond the window: one conservative target per block of this many
+
+
 def _curve_targets(scaler: Scaler, u_next, u_last):
     """Braking targets of ``scaler.velocity_curve``: each cell [u_j, u_{j+1}] (``curve_refine``
     samples apart) ahead of u_{k+1} and starting before u_last gives (position
-    max(u_j, u_{k+1}), the least R⁺ sampled in it ahead of u_{k+1} — and, in the cell holding
-    u_{k+1}, R⁺ interpolated there —, active). With one sample per cell: the smaller end."""
+    max(u_j, u_{k+1}), the position whose preview-point authority applies, the least R⁺
+    sampled in it ahead of u_{k+1} — and, in the cell holding u_{k+1}, R⁺ interpolated
+    there —, active). With one sample per cell: the smaller end.
+
+    On a grid of more than ``_CURVE_WINDOW`` + ⌈cells/``_CURVE_BLOCK``⌉ cells, only the
+    ``_CURVE_WINDOW`` cells from the one holding u_{k+1} on are targets one by one; the
+    active cells beyond form one target per block of ``_CURVE_BLOCK``: the least of their
+    values, at the nearest of their positions, with the authority of the farthest. Braking
+    to it is then no faster than braking to each of them (the braking speed grows with the
+    target, the distance and the authority, and the authority is a prefix minimum along the
+    preview points). So the targets are exact while the horizon ends inside the window
+    (~60 of the 511 cells of a 512-point curve on the RP ellipse), conservative beyond; and
+    a step evaluates 128 + 64 braking speeds per plan instead of 511.
+    """
     c, k = scaler.velocity_curve, scaler.curve_refine
     uf = _curve_grid(scaler, c.shape[-1], c.dtype)
     ug = uf[::k]
+    m = ug.shape[0] - 1
     # A cell wholly ahead of u_{k+1} targets its least sample (independent of the state);
     # only the cell holding u_{k+1} is masked, on its k + 1 samples, and takes R⁺
     # interpolated at u_{k+1} (the same pair of samples as on the whole grid). Cells wholly
     # behind u_{k+1} have no sample ahead: +inf (and not active).
     cells = jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
-    j = jnp.sum(ug[1:-1] <= u_next) * k  # first sample of the cell holding u_{k+1} (or the last cell)
-    uc, cc = lax.dynamic_slice_in_dim(uf, j, k + 1), lax.dynamic_slice_in_dim(c, j, k + 1)
+    j = jnp.sum(ug[1:-1] <= u_next)  # the cell holding u_{k+1} (or the last cell)
+    uc, cc = lax.dynamic_slice_in_dim(uf, j * k, k + 1), lax.dynamic_slice_in_dim(c, j * k, k + 1)
     mine = jnp.minimum(jnp.min(jnp.where(uc > u_next, cc, jnp.inf)), jnp.interp(u_next, uc, cc))
-    here = (ug[:-1] <= u_next) & (ug[1:] > u_next)
-    cells = jnp.where(here, mine, jnp.where(ug[1:] > u_next, cells, jnp.inf))
-    active = (ug[1:] > u_next) & (ug[:-1] <= u_last)
-    return jnp.maximum(ug[:-1], u_next), cells, active
+    n_blocks = -(-m // _CURVE_BLOCK)
+    windowed = m > _CURVE_WINDOW + n_blocks
+    s = jnp.minimum(j, m - _CURVE_WINDOW) if windowed else 0  # the window's first cell
+    width = _CURVE_WINDOW if windowed else m
+    lo, hi = lax.dynamic_slice_in_dim(ug, s, width), lax.dynamic_slice_in_dim(ug, s + 1, width)
+    val = lax.dynamic_slice_in_dim(cells, s, width)
+    here = (lo <= u_next) & (hi > u_next)
+    val = jnp.where(here, mine, jnp.where(hi > u_next, val, jnp.inf))
+    active = (hi > u_next) & (lo <= u_last)
+    pos = jnp.maximum(lo, u_next)
+    if not windowed:
+        return pos, pos, val, active
+    e = s + _CURVE_WINDOW  # the first cell beyond the window (> j: wholly ahead of u_{k+1})
+    pad = n_blocks * _CURVE_BLOCK - m
+    blocks = lambda x, fill: jnp.concatenate([x, jnp.full((pad,), fill, x.dtype)]).reshape(n_blocks, -1)  # noqa: E731
+    start = blocks(ug[:-1], jnp.inf)
+    ok = (jnp.arange(n_blocks * _CURVE_BLOCK).reshape(n_blocks, -1) >= e) & (start <= u_last)
+    b_val = jnp.min(jnp.where(ok, blocks(cells, jnp.inf), jnp.inf), axis=1)
+    b_active = jnp.any(ok, axis=1)
+    b_pos = jnp.min(jnp.where(ok, start, u_last), axis=1)  # the nearest of its cells
+    b_auth = jnp.max(jnp.where(ok, start, b_pos[:, None]), axis=1)  # the farthest
+    return (jnp.concatenate([pos, b_pos]), jnp.concatenate([pos, b_auth]),
+            jnp.concatenate([val, b_val]), jnp.concatenate([active, b_active]))
 
 
 def _brake_distance(v, w, A, J):
@@ -889,8 +925,8 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, 
     j0 = authority(jnp.zeros_like(A))
     curve = scaler.velocity_curve is not None
     if curve:  # the grid segments in the horizon, each with the authority of the preview points before it
-        pos, w_g, on = _curve_targets(scaler, u_next, ui[-1])
-        idx = jnp.clip(jnp.searchsorted(ui, pos, method="compare_all"), 0, n)
+        pos, pos_auth, w_g, on = _curve_targets(scaler, u_next, ui[-1])
+        idx = jnp.clip(jnp.searchsorted(ui, pos_auth, method="compare_all"), 0, n)
         d_g = jnp.where(on, jnp.maximum(pos - u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
         w_g = jnp.where(on, jnp.maximum(w_g, 0.0), 1.0)
     v = jnp.zeros_like(du)

@@ -352,7 +352,8 @@ def test_curve_targets_are_the_least_sampled_bound_ahead_in_each_cell():
     uf, ug = np.linspace(0.0, 1.0, c.size), np.linspace(0.0, 1.0, n_cells + 1)
     for u_next in rng.uniform(0.0, 1.0, 6):
         u_last = min(u_next + 0.3, 1.0)
-        pos, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
+        pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
+        assert val.shape == (n_cells,) and np.array_equal(auth, pos)  # a grid this small: no window
         for j in range(n_cells):
             cell = (uf >= ug[j] - 1e-12) & (uf <= ug[j + 1] + 1e-12) & (uf > u_next)
             want = c[cell].min() if cell.any() else np.inf
@@ -361,6 +362,60 @@ def test_curve_targets_are_the_least_sampled_bound_ahead_in_each_cell():
             assert val[j] == pytest.approx(want, rel=1e-12), (u_next, j)
             assert pos[j] == pytest.approx(max(ug[j], u_next), abs=1e-12)
             assert bool(on[j]) == bool(ug[j + 1] > u_next and ug[j] <= u_last)
+
+
+def _brute_targets(c, n_cells, u_next, u_last):
+    """Per cell of the grid: (position, least sample ahead of u_next, active), as above."""
+    uf, ug = np.linspace(0.0, 1.0, c.size), np.linspace(0.0, 1.0, n_cells + 1)
+    out = []
+    for j in range(n_cells):
+        cell = (uf >= ug[j] - 1e-12) & (uf <= ug[j + 1] + 1e-12) & (uf > u_next)
+        want = c[cell].min() if cell.any() else np.inf
+        if ug[j] <= u_next < ug[j + 1]:
+            want = min(want, np.interp(u_next, uf, c))
+        out.append((max(ug[j], u_next), want, bool(ug[j + 1] > u_next and ug[j] <= u_last)))
+    return out
+
+
+def test_curve_targets_beyond_the_window_are_grouped_conservatively():
+    """On a grid of 300 cells, the 128 from the one holding u_{k+1} on are the exact targets
+    of the brute-force reference; every active cell beyond lies in an active block target
+    whose value is no higher, whose position is no farther and whose authority position is
+    no nearer, each block the least value / nearest / farthest of its active cells (so
+    braking to it is never faster, and no tighter than it must be); a horizon that ends in
+    the window leaves every block inactive."""
+    from jaxscale._scaler import _CURVE_BLOCK, _CURVE_WINDOW, _curve_targets
+
+    rng = np.random.default_rng(5)
+    n_cells, k = 300, 2
+    c = rng.uniform(0.1, 2.0, n_cells * k + 1)
+    sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), lookahead_points=4, velocity_curve=jnp.asarray(c),
+                   curve_refine=k)
+    cell_w = 1.0 / n_cells
+    cases = [(0.1, 0.3), (0.1, 0.1 + 100 * cell_w), (0.2, 0.95), (0.0, 1.0), (0.7, 1.0), (0.55, 0.99)]
+    for u_next, u_last in cases:
+        pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
+        assert val.shape == (_CURVE_WINDOW + -(-n_cells // _CURVE_BLOCK),)
+        ref = _brute_targets(c, n_cells, u_next, u_last)
+        j = min(int(u_next * n_cells), n_cells - 1)
+        s = min(j, n_cells - _CURVE_WINDOW)
+        for i in range(_CURVE_WINDOW):  # the window: exact
+            p_ref, v_ref, on_ref = ref[s + i]
+            assert bool(on[i]) == on_ref, (u_next, i)
+            assert pos[i] == pytest.approx(p_ref, abs=1e-12) and auth[i] == pos[i]
+            assert val[i] == pytest.approx(v_ref, rel=1e-12)
+        beyond = [(i, *ref[i]) for i in range(s + _CURVE_WINDOW, n_cells) if ref[i][2]]
+        for b in range(len(val) - _CURVE_WINDOW):
+            members = [r for r in beyond if r[0] // _CURVE_BLOCK == b]
+            i_b = _CURVE_WINDOW + b
+            assert bool(on[i_b]) == bool(members), (u_next, u_last, b)
+            if members:
+                assert val[i_b] == pytest.approx(min(r[2] for r in members), rel=1e-12)
+                assert pos[i_b] == pytest.approx(min(r[1] for r in members), abs=1e-12)
+                assert auth[i_b] == pytest.approx(max(r[1] for r in members), abs=1e-12)
+        fits = s + _CURVE_WINDOW >= n_cells or u_last < (s + _CURVE_WINDOW) * cell_w  # no cell starts beyond
+        assert fits == (not on[_CURVE_WINDOW:].any()), (u_next, u_last)
+    assert np.asarray(_curve_targets(sc, jnp.asarray(0.2), jnp.asarray(0.95))[3])[_CURVE_WINDOW:].sum() >= 10
 
 
 def test_velocity_curve_lets_the_lookahead_brake_for_a_narrow_dip():
