@@ -627,8 +627,10 @@ def with_velocity_curve(scaler: Scaler, n: int = 512, refine: int = 8) -> Scaler
     apart where it was 0.642, and q̈ went 0.14 % of its range over. ``refine`` samples per
     cell find such dips without adding braking targets. Jittable and differentiable;
     compute it again (inside the traced function) when the limits, ψ or the model change.
-    Cost: (n − 1)·refine + 1 feasibility searches once; per step, 3n closed-form braking
-    speeds and a masked minimum over the samples.
+    Cost: (n − 1)·refine + 1 feasibility searches once; per step, a minimum over each
+    cell's samples and 3 × (128 + ⌈(n − 1)/8⌉) closed-form braking speeds (3(n − 1) for
+    n ≤ 148): the 128 cells from u_{k+1} on one by one, those beyond in conservative
+    blocks of 8 (``_curve_targets``).
     """
     if n < 2:
         raise ValueError(f"n: the velocity curve needs at least 2 points, got {n}")
@@ -783,6 +785,14 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, 
     extremes): joint jerk, path and, in closed form from the speed terms, torque-rate rows.
     Where deep braking leaves little jerk, plans with A/2 and A/4 are tried too.
 
+    The filter may raise u̇ up to the bound found, and braking that starts faster passes
+    the points faster, where near the maximum-velocity curve the authority is smaller: a
+    bound v found with the authorities taken at speeds up to a cap c holds for every speed
+    up to min(c, v). The cap is therefore searched: the braking bound v(c) is found at
+    c = the peak speed, then at c = that bound (both on the preview points only), a secant
+    step between the two estimates the c where v(c) = c, and the bound returned is
+    min(c, v(c)) there, the velocity curve's targets included.
+
     A positive acceleration ü cannot be removed at once: braking can only start after the
     ramp ü → 0 (t₀ = ü/J), over which u advances by s₀ = u̇t₀ + üt₀²/2. The braking
     distances are therefore measured from u + s₀, and the bound at u + s₀ itself is one more
@@ -882,63 +892,88 @@ def _lookahead(scaler: Scaler, u, du, ddu, report: BoundsReport, d_now, st_now, 
     ui = jnp.minimum(u + delta, u_end)
     delta = jnp.maximum(ui - u_next - s0, 0.0)
 
-    def bounds_at(ui_):
+    def point_terms(ui_):  # what does not depend on the speed braking passes a point with
         d = path_derivatives(scaler.path, ui_)
         st = _speed_terms(scaler, d)
-        w = _velocity_bound(scaler, d, du, st)
-        # Braking passes this point at a speed no higher than w or the peak speed: the
-        # braking authority is taken there — joint acceleration, path and torque rows
-        # (speed terms already evaluated) and the jerk-level rows as affine functions of ü.
-        s = jnp.minimum(w, v_peak)
-        rows, betas = _jerk_rows_at(scaler, d, s, st)
         # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
         # will have been ramped to 0
         peak = _acc_interval(scaler, d, v_peak, st)
-        iv = _acc_interval(scaler, d, s, st)
-        return (w, iv.lo, [tuple(r[1:]) for r in rows], betas, (peak.hi, peak.joint_hi),
-                (iv.hi, iv.empty, iv.joint_lo, iv.joint_hi))
+        return d, st, _velocity_bound(scaler, d, du, st), (peak.hi, peak.joint_hi)
 
-    w, s_lo, arrays, betas, (peak_hi, peak_joint), (s_hi_i, s_empty, s_jlo, s_jhi) = jax.vmap(bounds_at)(ui)
-
-    rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
-    rows = [_bounds.Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
+    d_pts, st_pts, w, (peak_hi, peak_joint) = jax.vmap(point_terms)(ui)
     w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
     w = jnp.maximum(w, 0.0)
-    # Braking to point i crosses only the points before it: its deceleration A_i and jerk
-    # J_i are the smallest authorities now and over points 0…i (prefix minima).
+    rows_now, betas_now = _jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
     safety = scaler.lookahead_safety
-    A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, lax.cummin(-s_lo, axis=0)), tiny)
-    # Jerk authority of both signs while ü runs between 0 and −A: the rows are affine in ü,
-    # so the interval's ends are extreme at ü = 0 or ü = −A (now and at the preview points;
-    # point j ≤ i evaluated at its own A_j ≥ A_i covers [−A_i, 0]). A deep deceleration can
-    # leave little jerk (a torque-rate row's β·ü term): plans with A/2 and A/4 are tried
-    # too, and the fastest kept.
     per_point = jnp.ones(ui.shape + (1,), du.dtype)
-
-    def authority(a):  # a: (n + 1,) accelerations, one per preview point
-        a_ = a[:, None]
-        ahead = [r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)]
-        now = [r._replace(c=r.c * per_point, d=r.d + bt * a_) for r, bt in zip(rows_now, betas_now, strict=True)]
-        iv, iv_now = _bounds.intersect(ahead), _bounds.intersect(now)
-        return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
-
-    j0 = authority(jnp.zeros_like(A))
     curve = scaler.velocity_curve is not None
     if curve:  # the grid segments in the horizon, each with the authority of the preview points before it
         pos, pos_auth, w_g, on = _curve_targets(scaler, u_next, ui[-1])
         idx = jnp.clip(jnp.searchsorted(ui, pos_auth, method="compare_all"), 0, n)
         d_g = jnp.where(on, jnp.maximum(pos - u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
         w_g = jnp.where(on, jnp.maximum(w_g, 0.0), 1.0)
-    v = jnp.zeros_like(du)
-    for frac in (1.0, 0.5, 0.25):
-        A_c = frac * A
-        J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
-        J_c = jnp.maximum(safety * J_c, tiny)
-        v_c = jnp.min(_max_speed_to_brake(w, delta, A_c, J_c))
-        if curve:
-            v_g = _max_speed_to_brake(w_g, d_g, A_c[idx], J_c[idx])
-            v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf)))
-        v = jnp.maximum(v, v_c)
+
+    def braking(v_cap, with_curve):
+        """The largest speed at u_{k+1} that brakes to every target, with the authorities
+        at the preview points taken at the speed braking passes them with: at most their
+        w and ``v_cap``, the highest speed the motion can have when braking starts."""
+        def at(d, st, w_):
+            # joint acceleration, path and torque rows (speed terms already evaluated) and
+            # the jerk-level rows as affine functions of ü
+            s = jnp.minimum(w_, v_cap)
+            rows, betas = _jerk_rows_at(scaler, d, s, st)
+            iv = _acc_interval(scaler, d, s, st)
+            return iv.lo, [tuple(r[1:]) for r in rows], betas, (iv.hi, iv.empty, iv.joint_lo, iv.joint_hi)
+
+        s_lo, arrays, betas, acc = jax.vmap(at)(d_pts, st_pts, w)
+        rows = [_bounds.Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
+        # Braking to point i crosses only the points before it: its deceleration A_i and jerk
+        # J_i are the smallest authorities now and over points 0…i (prefix minima).
+        A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, lax.cummin(-s_lo, axis=0)), tiny)
+
+        # Jerk authority of both signs while ü runs between 0 and −A: the rows are affine in
+        # ü, so the interval's ends are extreme at ü = 0 or ü = −A (now and at the preview
+        # points; point j ≤ i evaluated at its own A_j ≥ A_i covers [−A_i, 0]). A deep
+        # deceleration can leave little jerk (a torque-rate row's β·ü term): plans with A/2
+        # and A/4 are tried too, and the fastest kept.
+        def authority(a):  # a: (n + 1,) accelerations, one per preview point
+            a_ = a[:, None]
+            ahead = [r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)]
+            now = [r._replace(c=r.c * per_point, d=r.d + bt * a_)
+                   for r, bt in zip(rows_now, betas_now, strict=True)]
+            iv, iv_now = _bounds.intersect(ahead), _bounds.intersect(now)
+            return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
+
+        j0 = authority(jnp.zeros_like(A))
+        v = jnp.zeros_like(du)
+        for frac in (1.0, 0.5, 0.25):
+            A_c = frac * A
+            J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
+            J_c = jnp.maximum(safety * J_c, tiny)
+            v_c = jnp.min(_max_speed_to_brake(w, delta, A_c, J_c))
+            if with_curve:
+                v_g = _max_speed_to_brake(w_g, d_g, A_c[idx], J_c[idx])
+                v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf)))
+            v = jnp.maximum(v, v_c)
+        return v, s_lo, acc
+
+    # The cap of the speeds braking passes the points with (see the docstring). With the
+    # authorities at the speed now alone, the bound fell from 0.79 to 0.70 as u̇ rose from
+    # 0.748 to 0.754 on a Panda spline (jerk not binding); the filter, free to switch ü
+    # every period, chattered about u̇ = 0.75 above it, crossed the maximum-velocity curve
+    # and q̈ went 2.7 × its range over. Capped at the first bound (two passes), the row
+    # took 1.111 × TOPP-RA's time; with the secant step, 1.055. The first two passes leave
+    # out the curve's targets (most of a pass's cost): they only place the cap.
+    v1, _, _ = braking(v_peak, False)
+    c1 = jnp.maximum(v_peak, v1)
+    v2, _, _ = braking(c1, False)
+    g0, g1 = v1 - v_peak, jnp.minimum(v2, c1) - c1
+    den = g0 - g1
+    # within [v_peak, c₁] (den > 0 only when g₀ ≥ 0 ≥ g₁); the clip only guards rounding
+    c2 = jnp.where(den > 1e-12, v_peak + g0 * (c1 - v_peak) / jnp.where(den > 1e-12, den, 1.0), c1)
+    c2 = jnp.clip(c2, v_peak, c1)
+    v3, s_lo, (s_hi_i, s_empty, s_jlo, s_jhi) = braking(c2, curve)
+    v = jnp.minimum(c2, v3)
     v = jnp.where(s0 > 0, jnp.minimum(v, w_ramp), v)
     # Anticipation along the path (cf. _jerk_authority, which anticipates in u̇ only): while
     # ü > 0 is ramped to 0, u reaches u + s₀ at the peak speed; the acceleration rows there

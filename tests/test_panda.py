@@ -1,5 +1,8 @@
 """The 7-DOF Panda-like arm: dynamics against the C API, random spline paths with all five limits."""
 
+import pathlib
+import sys
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -87,6 +90,29 @@ def test_panda_random_splines_all_five_limits():
     np.testing.assert_allclose(np.asarray(s.extra.tau[0, :n]), tau, rtol=1e-6, atol=1e-6)
     assert np.max(np.abs(tau) / np.asarray(LIMITS.tau.hi)) <= 1 + 1e-4
     print("traversal times", T, "velocity ratio", ratio(s.dq, LIMITS.qd)[ok])
+
+
+def test_panda_minimum_time_with_jerk_not_binding_keeps_q_dd_near_toppra():
+    """toppra_compare's Panda spline 1 (the second path above), q̇ and q̈ limits, the jerk
+    limit at 100× (not binding), u_d = u_end from t = 0: the benchmark's scaler and outside
+    re-check. Its look-ahead once took the braking authority at the preview points at the
+    speed now only; near the maximum-velocity curve that authority falls steeply with the
+    speed, the bound fell from 0.79 to 0.70 as u̇ rose from 0.748 to 0.754, the filter
+    (free to switch ü every period) chattered above it and crossed the curve, and q̈ went
+    2.7 × its range over (measured with the code of 17ad841). Now q̈ and q̇ hold to 1e-3 of
+    their ranges, within 1.10 × TOPP-RA's time on the same limits (measured 1.055)."""
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
+    import toppra_compare as tc
+
+    prob = next(p for p in tc.problems(2) if p["name"] == "panda7")
+    path = prob["paths"][1]
+    T_ref = tc.run_toppra(path, prob, "va", 100)[0]
+    assert T_ref is not None and 1.0 < T_ref < 3.0
+    T, viol = tc.run_jaxscale(path, prob, "va", int(np.ceil(1.5 * T_ref / tc.DT)), 0.1)
+    print("T", T, "TOPP-RA", T_ref, "violations", viol)
+    assert viol["qd"] <= 1e-3 and viol["qdd"] <= 1e-3
+    assert viol["fd_qd"] <= 1e-2  # the output's own q̇ against differences of its q
+    assert T <= 1.10 * T_ref
 
 
 @pytest.mark.parametrize("name", ["rp", "panda7"])
