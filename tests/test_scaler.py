@@ -338,6 +338,20 @@ def test_velocity_curve_is_the_velocity_bound_on_its_grid():
     assert float(jax.grad(total)(1.0)) == pytest.approx(float(curve.sum()), rel=1e-10)
 
 
+def _brute_targets(c, n_cells, u_next, u_last):
+    """Per cell of the grid: (position max(u_j, u_next), the least sample ahead of u_next — both
+    ends included — and in the cell holding u_next the curve interpolated there, active)."""
+    uf, ug = np.linspace(0.0, 1.0, c.size), np.linspace(0.0, 1.0, n_cells + 1)
+    out = []
+    for j in range(n_cells):
+        cell = (uf >= ug[j] - 1e-12) & (uf <= ug[j + 1] + 1e-12) & (uf > u_next)
+        want = c[cell].min() if cell.any() else np.inf
+        if ug[j] <= u_next < ug[j + 1]:
+            want = min(want, np.interp(u_next, uf, c))
+        out.append((max(ug[j], u_next), want, bool(ug[j + 1] > u_next and ug[j] <= u_last)))
+    return out
+
+
 def test_curve_targets_are_the_least_sampled_bound_ahead_in_each_cell():
     """``_curve_targets`` against a brute-force reference on random samples: per cell, the
     least sample strictly ahead of u_{k+1} (both ends included) and, in the cell holding
@@ -349,32 +363,14 @@ def test_curve_targets_are_the_least_sampled_bound_ahead_in_each_cell():
     c = rng.uniform(0.1, 2.0, n_cells * k + 1)
     sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), lookahead_points=4, velocity_curve=jnp.asarray(c),
                    curve_refine=k)
-    uf, ug = np.linspace(0.0, 1.0, c.size), np.linspace(0.0, 1.0, n_cells + 1)
     for u_next in rng.uniform(0.0, 1.0, 6):
         u_last = min(u_next + 0.3, 1.0)
         pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
         assert val.shape == (n_cells,) and np.array_equal(auth, pos)  # a grid this small: no window
-        for j in range(n_cells):
-            cell = (uf >= ug[j] - 1e-12) & (uf <= ug[j + 1] + 1e-12) & (uf > u_next)
-            want = c[cell].min() if cell.any() else np.inf
-            if ug[j] <= u_next < ug[j + 1]:
-                want = min(want, np.interp(u_next, uf, c))
-            assert val[j] == pytest.approx(want, rel=1e-12), (u_next, j)
-            assert pos[j] == pytest.approx(max(ug[j], u_next), abs=1e-12)
-            assert bool(on[j]) == bool(ug[j + 1] > u_next and ug[j] <= u_last)
-
-
-def _brute_targets(c, n_cells, u_next, u_last):
-    """Per cell of the grid: (position, least sample ahead of u_next, active), as above."""
-    uf, ug = np.linspace(0.0, 1.0, c.size), np.linspace(0.0, 1.0, n_cells + 1)
-    out = []
-    for j in range(n_cells):
-        cell = (uf >= ug[j] - 1e-12) & (uf <= ug[j + 1] + 1e-12) & (uf > u_next)
-        want = c[cell].min() if cell.any() else np.inf
-        if ug[j] <= u_next < ug[j + 1]:
-            want = min(want, np.interp(u_next, uf, c))
-        out.append((max(ug[j], u_next), want, bool(ug[j + 1] > u_next and ug[j] <= u_last)))
-    return out
+        for j, (p_ref, v_ref, on_ref) in enumerate(_brute_targets(c, n_cells, u_next, u_last)):
+            assert val[j] == pytest.approx(v_ref, rel=1e-12), (u_next, j)
+            assert pos[j] == pytest.approx(p_ref, abs=1e-12)
+            assert bool(on[j]) == on_ref
 
 
 def test_curve_targets_beyond_the_window_are_grouped_conservatively():
