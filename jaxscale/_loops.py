@@ -9,8 +9,10 @@ sequence (the filter's 40 bisections, each with a ramp-length search of up to 21
 at batch 1024 on an H200. There the short inner search is unrolled into its caller, and
 the outer bisections are unrolled by ``unroll`` rounds per loop trip (a full unroll of
 everything took 11 minutes to compile on the CPU, against 1.4 rolled).
-``lax.platform_dependent`` picks the variant when the computation is lowered; ``style``
-forces one (benchmarks, tests).
+``lax.platform_dependent`` picks the variant when the computation is lowered; it traces
+both, so where jax has only CPU devices (no other backend to lower for) the rolled variant
+is traced alone: 25 % less tracing for the RP step with look-ahead. ``style`` forces one
+(benchmarks, tests).
 """
 
 from __future__ import annotations
@@ -67,7 +69,16 @@ def rounds(n: int, body: Callable, init, until_converged: Callable | None = None
         return rolled(init)
     if _STYLE == "unrolled":
         return unrolled(init)
+    if _cpu_only():
+        return rolled(init)
     return lax.platform_dependent(init, cpu=rolled, default=unrolled)
+
+
+def _cpu_only() -> bool:
+    """Whether jax's default backend is the CPU (``jax.devices()`` lists only that backend's
+    devices). Then nothing but XLA:CPU can lower the trace, except a cross-platform
+    ``jax.export``, which would get the rolled loops: the same results, slower on a GPU."""
+    return jax.default_backend() == "cpu"
 
 
 def tie_to(*deps) -> Callable:

@@ -36,6 +36,20 @@ def test_fixed_rounds_match_between_variants_and_sqrt():
             pass
 
 
+def test_by_platform_traces_one_variant_where_only_the_cpu_can_lower(monkeypatch):
+    """With style None, a CPU-only jax traces the rolled loop alone; where another backend
+    could lower the trace, both variants are traced behind a platform switch."""
+    def jaxpr():
+        return str(jax.make_jaxpr(lambda x: _loops.rounds(8, lambda c: c * 0.5 + 1.0, x))(jnp.ones(3)))
+
+    if jax.default_backend() == "cpu":
+        text = jaxpr()
+        assert "platform_index" not in text and text.count("scan[") == 1, text
+    monkeypatch.setattr(_loops, "_cpu_only", lambda: False)
+    text = jaxpr()
+    assert "platform_index" in text and text.count("scan[") == 1 and text.count("mul") == 9, text
+
+
 def test_scaler_trajectory_is_the_same_with_unrolled_loops():
     """The whole RP scaler (kinematic rows, feasibility bound, look-ahead): the filter's
     ramp-length search stops early when rolled and runs all its rounds when unrolled; the
