@@ -153,14 +153,19 @@ def forward_kinematics(chain: Chain, q) -> tuple[Array, Array]:
 
     The same recursion as MuJoCo's ``mj_kinematics``: each body is placed by its offset in
     the parent frame, then each of its joints rotates it about the joint's anchor (hinge)
-    or translates it along the axis (slide), by q − qpos0. Written in the tuple algebra
-    above (one fused kernel, and so are its nested jvps).
+    or translates it along the axis (slide), by q − qpos0.
+
+    Written with (3,) and (3, 3) arrays, not in the tuple algebra above (the RNEA's): an IK path
+    takes this function through Newton steps, a Jacobian and three nested jvps (Taylor
+    mode) at every point it is read, and the tuple form unrolls each of those into scalar
+    operations. Measured on the Panda tool line of ``examples/tool_space_scaling.py``
+    (look-ahead 16, CPU): the step's StableHLO 18.0 M characters with tuples against 6.1 M,
+    compile 498 s against 150 s, 10.4 against 9.3 ms per step.
     """
     dtype = jnp.result_type(q, float)
     q = jnp.asarray(q, dtype)
     f = lambda x: jnp.asarray(x, dtype)  # noqa: E731
-    zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
-    frames = {0: (((one, zero, zero), (zero, one, zero), (zero, zero, one)), (zero, zero, zero))}
+    frames = {0: (jnp.eye(3, dtype=dtype), jnp.zeros(3, dtype))}
     chain_bodies = []
     b = chain.site_body
     while b > 0:
@@ -168,25 +173,17 @@ def forward_kinematics(chain: Chain, q) -> tuple[Array, Array]:
         b = chain.parent[b]
     for b in reversed(chain_bodies):  # parents first
         r_par, p_par = frames[chain.parent[b]]
-        x = _add(p_par, _mv(r_par, _vec(f(chain.body_pos[b]))))
-        r = _mm(r_par, _rows(f(chain.body_rot[b])))
+        x = p_par + r_par @ f(chain.body_pos[b])
+        r = r_par @ f(chain.body_rot[b])
         for j in chain.body_joints[b]:
             angle = q[..., j] - f(chain.qpos0[j])
-            ax = _vec(f(chain.jnt_axis[j]))
             if chain.slide[j]:
-                x = _add(x, _scale(_mv(r, ax), angle))
+                x = x + (r @ f(chain.jnt_axis[j])) * angle[..., None]
             else:
-                r_loc = _vec(f(chain.jnt_pos[j]))
-                anchor = _add(x, _mv(r, r_loc))
-                r = _mm(r, _axis_angle(ax, angle))
-                x = _add(anchor, _scale(_mv(r, r_loc), -1.0))
+                anchor = x + r @ f(chain.jnt_pos[j])
+                r = r @ axis_angle(f(chain.jnt_axis[j]), angle)
+                x = anchor - r @ f(chain.jnt_pos[j])
         frames[b] = (r, x)
     r_b, p_b = frames[chain.site_body]
-    pos = _add(p_b, _mv(r_b, _vec(f(chain.site_pos))))
-    rot = _mm(r_b, _rows(f(chain.site_rot)))
-    stack = lambda v: jnp.stack(jnp.broadcast_arrays(*v), axis=-1)  # noqa: E731
-    return stack(pos), jnp.stack([stack(row) for row in rot], axis=-2)
+    return p_b + r_b @ f(chain.site_pos), r_b @ f(chain.site_rot)
 
-
-def _rows(m):
-    return tuple(_vec(m[i]) for i in range(3))
