@@ -10,9 +10,9 @@ at batch 1024 on an H200. There the short inner search is unrolled into its call
 the outer bisections are unrolled by ``unroll`` rounds per loop trip (a full unroll of
 everything took 11 minutes to compile on the CPU, against 1.4 rolled).
 ``lax.platform_dependent`` picks the variant when the computation is lowered; it traces
-both, so where jax has only CPU devices (no other backend to lower for) the rolled variant
-is traced alone: 25 % less tracing for the RP step with look-ahead. ``style`` forces one
-(benchmarks, tests).
+both, so where jax's default backend is the CPU (no other backend to lower for) the rolled
+variant is traced alone: the step with look-ahead 16 traced in 5.4–5.8 s instead of 9.0–9.5
+(RP) and 15–16 s instead of 23–26 (Panda). ``style`` forces one (benchmarks, tests).
 """
 
 from __future__ import annotations

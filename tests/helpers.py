@@ -1,7 +1,10 @@
 """Shared, compiled-once helpers for the tests."""
 
 import functools
+import importlib
 import os
+import pathlib
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -16,6 +19,18 @@ import jaxscale as js
 # 129 s alone at level 0, 88 s at 1.
 LONG_RUN = ({"xla_backend_optimization_level": 1}
             if "--xla_backend_optimization_level=0" in os.environ.get("XLA_FLAGS", "") else {})
+
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def repo_script(folder: str, name: str):
+    """The module ``folder/name.py`` of this repository (``benchmarks``, ``examples``), with
+    its folder on ``sys.path``: the scripts import their siblings by name."""
+    where = str(ROOT / folder)
+    if where not in sys.path:
+        sys.path.insert(0, where)
+    return importlib.import_module(name)
 
 
 @functools.partial(jax.jit, static_argnames=())

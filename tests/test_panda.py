@@ -1,14 +1,11 @@
 """The 7-DOF Panda-like arm: dynamics against the C API, random spline paths with all five limits."""
 
-import pathlib
-import sys
-
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from helpers import LONG_RUN
+from helpers import LONG_RUN, repo_script
 
 import jaxscale as js
 
@@ -101,8 +98,7 @@ def test_panda_minimum_time_with_jerk_not_binding_keeps_q_dd_near_toppra():
     (free to switch ü every period) chattered above it and crossed the curve, and q̈ went
     2.7 × its range over (measured with the code of 17ad841). Now q̈ and q̇ hold to 1e-3 of
     their ranges, within 1.10 × TOPP-RA's time on the same limits (measured 1.055)."""
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
-    import toppra_compare as tc
+    tc = repo_script("benchmarks", "toppra_compare")
 
     prob = next(p for p in tc.problems(2) if p["name"] == "panda7")
     path = prob["paths"][1]

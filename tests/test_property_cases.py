@@ -11,21 +11,17 @@ beyond the suite's tolerance, no NaN, no empty interval, path finished.
 from __future__ import annotations
 
 import json
-import pathlib
-import sys
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from helpers import LONG_RUN
+from helpers import LONG_RUN, ROOT, repo_script
 
 import jaxscale as js
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
-import property_suite as ps  # noqa: E402
+ps = repo_script("benchmarks", "property_suite")
 
 TOL = 1e-3  # the suite's default, a fraction of each limit's range
 

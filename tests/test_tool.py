@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from helpers import repo_script
 
 import jaxscale as js
 
@@ -232,13 +233,7 @@ def test_with_tool_limits_a_joint_space_path(rp):
 def test_panda_line_near_the_shoulder_singularity_and_circle():
     """The example's two 7-DOF runs (examples/tool_space_scaling.py): limits met by the C API
     re-check, on the path, slower near the singularity where joint 1's velocity limit binds."""
-    import importlib.util
-    import pathlib
-
-    spec = importlib.util.spec_from_file_location(
-        "tool_space_scaling", pathlib.Path(__file__).parents[1] / "examples" / "tool_space_scaling.py")
-    ex = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ex)
+    ex = repo_script("examples", "tool_space_scaling")
     for name, tp in ex.tool_paths().items():
         r = ex.run(name, tp, 0.3, 16, 8000)
         assert r["empty_samples"] == 0 and not r["any_bad"]
