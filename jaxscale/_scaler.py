@@ -37,7 +37,10 @@ class Scaler:
     path: the geometric path q_d = f(u).
     limits: joint limits (velocity, acceleration, jerk, torque, torque rate).
     path_limits: user limits on u̇, ü, u⃛.
-    dt: control period T.
+    dt: control period T. Limits are met at the samples; between them (a constant jerk over
+      each period) the motion can go over by a margin that grows with T: on the RP problem
+      in minimum-time use, ≤ 2.3e-6 of a range at 1 ms, ≤ 1.8e-3 at 20 ms, and at 50 ms an
+      interval empties (``benchmarks/control_period.py``).
     psi: global factor ψ ∈ (0, 1] on the joint and path velocity limits (thesis ch. 2).
     robot: dynamics model for the torque rows (``None``: kinematic rows only).
     predictive: evaluate the velocity and acceleration rows at the predicted next state
