@@ -30,7 +30,6 @@ set_default_xla_flags()
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-import numpy as np  # noqa: E402
 import toppra_compare as tc  # noqa: E402  (benchmarks/toppra_compare.py: its RP problem and scaler)
 
 import jaxscale as js  # noqa: E402
@@ -70,8 +69,7 @@ def main() -> None:
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=VARIANTS)
     a = ap.parse_args()
     prob = tc.problems(0)[0]
-    rng = np.random.default_rng(1)  # the jittered ellipses of toppra_compare's throughput
-    paths = js.stack_paths([js.rp_ellipse(0.4 * f, 0.8 * g) for f, g in rng.uniform(0.95, 1.05, (a.batch, 2))])
+    paths = tc.rp_batch(a.batch)  # the jittered ellipses of toppra_compare's throughput
     law = js.constant_speed(0.0, u0=float(prob["paths"][0].u_end))
     fns, scs = {}, {}
     for v in a.variants:

@@ -51,17 +51,17 @@ def between_samples(path: js.Path, samples, n: int, dt: float, fine: float):
     m = max(1, round(dt / fine))
     tau = np.arange(m) * (dt / m)
     u, du, ddu, dddu = (np.asarray(x)[:n, None] for x in (samples.u, samples.du, samples.ddu, samples.dddu))
+
+    def cubic(t):  # (u, u̇, ü) at t into each period
+        return u + du * t + ddu * t**2 / 2 + dddu * t**3 / 6, du + ddu * t + dddu * t**2 / 2, ddu + dddu * t
+
     # the cubic at the end of each period must be the next sample's state (the integrator chain)
-    ends = (u + du * dt + ddu * dt**2 / 2 + dddu * dt**3 / 6, du + ddu * dt + dddu * dt**2 / 2, ddu + dddu * dt)
-    for name, end, nxt in zip(("u", "u̇", "ü"), ends, (samples.u, samples.du, samples.ddu), strict=True):
+    for name, end, nxt in zip(("u", "u̇", "ü"), cubic(dt), (samples.u, samples.du, samples.ddu), strict=True):
         nxt = np.asarray(nxt)[1:n, None]  # up to the sample that reached the end
         gap = np.max(np.abs(end[: n - 1] - nxt) / (1.0 + np.abs(nxt)), initial=0.0)
         if not gap < 1e-9:
             raise RuntimeError(f"{name} at a period's end differs from the next sample by {gap:.2g}")
-    uf = u + du * tau + ddu * tau**2 / 2 + dddu * tau**3 / 6
-    duf = du + ddu * tau + dddu * tau**2 / 2
-    dduf = ddu + dddu * tau
-    uf, duf, dduf = (x.reshape(-1) for x in (uf, duf, dduf))
+    uf, duf, dduf = (x.reshape(-1) for x in cubic(tau))
     f, f1, f2, _ = jax.jit(jax.vmap(lambda x: js.path_derivatives(path, x)[:4]))(jnp.asarray(uf))
     f, f1, f2 = (np.asarray(x) for x in (f, f1, f2))
     return f, f1 * duf[:, None], f2 * duf[:, None] ** 2 + f1 * dduf[:, None], dt / m
@@ -84,8 +84,7 @@ def quality(path: js.Path, prob: dict, n_steps: int, fine: float):
 def curve_rate(prob: dict, batch: int, repeats: int) -> float:
     """paths/s of building the batch's scalers alone (their velocity curves: 511 cells × 8
     feasibility bounds a path, independent of T): the most paths/s as T grows."""
-    rng = np.random.default_rng(1)  # the jittered ellipses of toppra_compare.throughput
-    paths = js.stack_paths([js.rp_ellipse(0.4 * f, 0.8 * g) for f, g in rng.uniform(0.95, 1.05, (batch, 2))])
+    paths = tc.rp_batch(batch)  # the batch of toppra_compare.throughput
     fn = jax.jit(jax.vmap(lambda p: tc.make_scaler(p, prob, "all", 0.1).velocity_curve)).lower(paths).compile()
     times = []
     for _ in range(repeats):

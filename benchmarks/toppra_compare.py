@@ -196,17 +196,23 @@ def run_jaxscale(path, prob, which, n_steps, margin):
     return float(tr.traversal_time), viol
 
 
+def rp_batch(batch: int) -> js.Path:
+    """The throughput batch of the RP problem: ``batch`` ellipses, each axis ×U(0.95, 1.05), stacked."""
+    rng = np.random.default_rng(1)
+    return js.stack_paths([js.rp_ellipse(0.4 * f, 0.8 * g) for f, g in rng.uniform(0.95, 1.05, (batch, 2))])
+
+
 def throughput(prob, which, batch, n_steps, repeats):
     """paths/s of the vmapped ``scale`` on ``batch`` copies of the problem's paths (axes/waypoints jittered)."""
     base = prob["paths"]
-    rng = np.random.default_rng(1)
     if prob["name"] == "rp":
-        paths = [js.rp_ellipse(0.4 * f, 0.8 * g) for f, g in rng.uniform(0.95, 1.05, (batch, 2))]
+        stacked = rp_batch(batch)
     else:
+        rng = np.random.default_rng(1)
         paths = [base[i % len(base)] for i in range(batch)]
         paths = [js.Path(p.fn, jax.tree.map(lambda x: x * (1 + 0.01 * rng.standard_normal()), p.params), p.u_end)
                  for p in paths]
-    stacked = js.stack_paths(paths)
+        stacked = js.stack_paths(paths)
     law = js.constant_speed(0.0, u0=float(base[0].u_end))
     # each path's scaler, velocity curve included, is built inside the timed program
     fn = jax.jit(jax.vmap(lambda p: js.scale(make_scaler(p, prob, which, 0.1), law, n_steps).traversal_time))
