@@ -24,7 +24,7 @@ import dataclasses
 import statistics
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402
@@ -33,20 +33,20 @@ jax.config.update("jax_enable_x64", True)
 import toppra_compare as tc  # noqa: E402  (benchmarks/toppra_compare.py: its RP problem and scaler)
 
 import jaxscale as js  # noqa: E402
-from jaxscale import _scaler  # noqa: E402
+from jaxscale.bounds import _feasibility  # noqa: E402
 
 VARIANTS = ("full", "no-curve", "no-lookahead", "feasibility-1")
 
 
 @contextlib.contextmanager
 def cuts(variant: str):
-    saved = _scaler._feasible_speed.__defaults__
+    saved = _feasibility.feasible_speed.__defaults__
     if variant == "feasibility-1":
-        _scaler._feasible_speed.__defaults__ = (1, None)
+        _feasibility.feasible_speed.__defaults__ = (1, None)
     try:
         yield
     finally:
-        _scaler._feasible_speed.__defaults__ = saved
+        _feasibility.feasible_speed.__defaults__ = saved
 
 
 def scalers(paths, prob, variant: str):

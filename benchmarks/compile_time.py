@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402

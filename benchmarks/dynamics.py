@@ -15,7 +15,7 @@ import re
 import statistics
 import time
 
-from jaxscale._env import set_default_xla_flags  # noqa: E402
+from jaxscale._util.env import set_default_xla_flags  # noqa: E402
 
 set_default_xla_flags()
 import jax  # noqa: E402

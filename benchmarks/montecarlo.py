@@ -14,7 +14,7 @@ import argparse
 import dataclasses
 import time
 
-from jaxscale._env import set_default_xla_flags  # noqa: E402
+from jaxscale._util.env import set_default_xla_flags  # noqa: E402
 
 set_default_xla_flags()
 
@@ -36,13 +36,13 @@ def main() -> None:
 
     import jaxscale as js
 
-    study = js.Study(n_samples=args.samples, n_steps=args.steps)
+    study = js.studies.Study(n_samples=args.samples, n_steps=args.steps)
     if args.lookahead is not None:
         study = dataclasses.replace(study, lookahead_points=args.lookahead)
-    draws = js.draw(study, 3)
+    draws = js.studies.draw(study, 3)
     mesh = Mesh(np.array(jax.devices()), ("batch",))
     draws = jax.device_put(draws, NamedSharding(mesh, PartitionSpec("batch")))
-    fn = jax.jit(jax.vmap(lambda d: js.run_sample(study, d)))
+    fn = jax.jit(jax.vmap(lambda d: js.studies.run_sample(study, d)))
     t0 = time.perf_counter()
     compiled = fn.lower(draws).compile()
     t_compile = time.perf_counter() - t0

@@ -20,7 +20,7 @@ import argparse
 import contextlib
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402
@@ -30,24 +30,25 @@ import step_latency as sl  # noqa: E402
 from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
-from jaxscale import _filter, _scaler  # noqa: E402
+from jaxscale.bounds import _feasibility  # noqa: E402
+from jaxscale.filter import _filter  # noqa: E402
 
 VARIANTS = ("full", "filter-1", "ramp-0", "feasibility-1", "none")
 
 
 @contextlib.contextmanager
 def cuts(variant: str):
-    saved = _filter._iterations, _filter._ramp_length, _scaler._feasible_speed.__defaults__
+    saved = _filter._iterations, _filter._ramp_length, _feasibility.feasible_speed.__defaults__
     if variant in ("filter-1", "none"):
         _filter._iterations = lambda dtype: 1
     if variant in ("ramp-0", "none"):
         _filter._ramp_length = lambda lands, k_max: jax.lax.stop_gradient(k_max)
     if variant in ("feasibility-1", "none"):
-        _scaler._feasible_speed.__defaults__ = (1, None)
+        _feasibility.feasible_speed.__defaults__ = (1, None)
     try:
         yield
     finally:
-        _filter._iterations, _filter._ramp_length, _scaler._feasible_speed.__defaults__ = saved
+        _filter._iterations, _filter._ramp_length, _feasibility.feasible_speed.__defaults__ = saved
 
 
 def main() -> None:

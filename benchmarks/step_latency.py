@@ -25,7 +25,7 @@ import argparse
 import os
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402
@@ -42,10 +42,10 @@ HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 def problem(name: str, lookahead: int, dynamics: str = "rnea") -> js.Scaler:
     robot = js.load_robot(name, dynamics=dynamics)
     if name == "rp":
-        return js.Scaler(js.rp_ellipse(), js.rp_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
+        return js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
     rng = np.random.default_rng(0)
     path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
-    return js.Scaler(path, js.panda_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
+    return js.Scaler(path, js.paper.panda_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
 
 
 def stats(ns: list[int]) -> tuple[float, float]:

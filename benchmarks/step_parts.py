@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402
@@ -24,7 +24,8 @@ import numpy as np  # noqa: E402
 from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
-from jaxscale import _filter, _scaler  # noqa: E402
+from jaxscale.bounds import _at_speed, _feasibility, _torque  # noqa: E402
+from jaxscale.filter import _filter  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
@@ -56,34 +57,34 @@ def main() -> None:
         for dyn in a.dynamics:
             robot = js.load_robot(name, dynamics=dyn)
             if name == "rp":
-                path, lim, u = js.rp_ellipse(), js.rp_limits(), jnp.asarray(0.5)
+                path, lim, u = js.paper.rp_ellipse(), js.paper.rp_limits(), jnp.asarray(0.5)
             else:
                 path = js.spline_path(HOME + np.random.default_rng(0).uniform(-0.5, 0.5, (5, 7)))
-                lim, u = js.panda_limits(), jnp.asarray(0.3)
+                lim, u = js.paper.panda_limits(), jnp.asarray(0.3)
             du, ddu = jnp.asarray(1.0), jnp.asarray(0.3)
             sc0 = js.Scaler(path, lim, dt=1e-3, robot=robot, lookahead_points=0)
             sc16 = js.Scaler(path, lim, dt=1e-3, robot=robot, lookahead_points=16)
             sc16c = js.with_velocity_curve(sc16, 512)
-            deriv = lambda u: _scaler.path_derivatives(path, u)  # noqa: E731
-            bounds = _scaler.estimate_bounds(sc0, u, du, ddu)[0].bounds
+            deriv = lambda u: js.path_derivatives(path, u)  # noqa: E731
+            bounds = js.estimate_bounds(sc0, u, du, ddu)[0].bounds
             fs = _filter.filter_init(u, du, ddu)
             ref = js.reference_at(js.constant_speed(2.0), 0.3, path.u_end)
             parts = {
                 "path derivatives f, f', f'', f'''": (deriv, (u,)),
-                "torque + torque-rate rows": (lambda u, du, ddu: _scaler._levels(sc0, deriv(u), du, ddu, None),
+                "torque + torque-rate rows": (lambda u, du, ddu: _torque.levels(sc0, deriv(u), du, ddu, None),
                                               (u, du, ddu)),
-                "speed terms (with u-derivatives)": (lambda u: _scaler._speed_terms(sc0, deriv(u)), (u,)),
+                "speed terms (with u-derivatives)": (lambda u: _torque.speed_terms_of(sc0, deriv(u)), (u,)),
                 "acceleration interval at one speed": (
-                    lambda u, v: _scaler._acc_interval(sc0, deriv(u), v, _scaler._speed_terms(sc0, deriv(u))),
+                    lambda u, v: _at_speed.acc_interval(sc0, deriv(u), v, _torque.speed_terms_of(sc0, deriv(u))),
                     (u, du)),
                 "feasibility bound R̃⁺ (40 bisections)": (
-                    lambda u, v: _scaler._feasible_speed(sc0, deriv(u), v), (u, du)),
-                "bounds estimator, look-ahead 0": (lambda u, du, ddu: _scaler.estimate_bounds(sc0, u, du, ddu)[0],
+                    lambda u, v: _feasibility.feasible_speed(sc0, deriv(u), v), (u, du)),
+                "bounds estimator, look-ahead 0": (lambda u, du, ddu: js.estimate_bounds(sc0, u, du, ddu)[0],
                                                    (u, du, ddu)),
-                "bounds estimator, look-ahead 16": (lambda u, du, ddu: _scaler.estimate_bounds(sc16, u, du, ddu)[0],
+                "bounds estimator, look-ahead 16": (lambda u, du, ddu: js.estimate_bounds(sc16, u, du, ddu)[0],
                                                     (u, du, ddu)),
                 "bounds estimator, look-ahead 16 + velocity curve 512": (
-                    lambda u, du, ddu: _scaler.estimate_bounds(sc16c, u, du, ddu)[0], (u, du, ddu)),
+                    lambda u, du, ddu: js.estimate_bounds(sc16c, u, du, ddu)[0], (u, du, ddu)),
                 "filter step": (lambda fs, r, b: _filter.filter_step(fs, r, b, 1e-3), (fs, ref, bounds)),
             }
             for label, (fn, args) in parts.items():

@@ -18,7 +18,7 @@ import argparse
 import statistics
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402
@@ -28,7 +28,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
-from jaxscale import _loops  # noqa: E402
+from jaxscale._util import loops as _loops  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
@@ -36,13 +36,13 @@ HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Scaler:
     rng = np.random.default_rng(0)
     if name == "rp":
-        paths = js.stack_paths([js.rp_ellipse(0.4 * a, 0.8 * b) for a, b in rng.uniform(0.95, 1.05, (batch, 2))])
-        lim, robot = js.rp_limits(), js.load_robot("rp", dynamics=dynamics)
+        paths = js.stack_paths([js.paper.rp_ellipse(0.4 * a, 0.8 * b) for a, b in rng.uniform(0.95, 1.05, (batch, 2))])
+        lim, robot = js.paper.rp_limits(), js.load_robot("rp", dynamics=dynamics)
     else:
         # the batch's natural splines in one solve (building them one by one took minutes at
         # batch 65 536)
         paths = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (batch, 5, 7)))
-        lim, robot = js.panda_limits(), js.load_robot("panda7", dynamics=dynamics)
+        lim, robot = js.paper.panda_limits(), js.load_robot("panda7", dynamics=dynamics)
     c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, t)  # noqa: E731,E501
     return js.Scaler(c(paths), c(lim), dt=jnp.asarray(1e-3, dtype), robot=c(robot), lookahead_points=16)
 
@@ -57,7 +57,7 @@ def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: st
     scale = lambda *args: js.scale(*args)  # noqa: E731  (a function of its own: no trace shared across --loops)
 
     def go():
-        return jax.block_until_ready(js.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))(
+        return jax.block_until_ready(js.studies.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))(
             sc, law, steps, u0).samples.u)
 
     with _loops.style(None if loops == "auto" else loops):

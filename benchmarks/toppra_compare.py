@@ -30,176 +30,27 @@ import argparse
 import statistics
 import time
 
-from jaxscale._env import set_default_xla_flags
+from jaxscale._util.env import set_default_xla_flags
 
 set_default_xla_flags()
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-import jax.numpy as jnp  # noqa: E402
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-import toppra  # noqa: E402
-import toppra.algorithm  # noqa: E402
-import toppra.constraint  # noqa: E402
 
 import jaxscale as js  # noqa: E402
-
-DT = 1e-3
-HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
-
-
-class JaxscalePath(toppra.interpolator.AbstractGeometricPath):
-    """jaxscale's path as a TOPP-RA geometric path (f, f', f'' by autodiff)."""
-
-    def __init__(self, path: js.Path):
-        self._path = path
-        self._eval = jax.jit(jax.vmap(lambda u: js.path_derivatives(path, u)[:3]))
-        self._dof = int(np.shape(path(0.0))[0])
-
-    def __call__(self, ss, order=0):
-        ss = np.atleast_1d(np.asarray(ss, float))
-        out = np.asarray(self._eval(jnp.asarray(ss))[order])
-        return out
-
-    @property
-    def dof(self):
-        return self._dof
-
-    @property
-    def path_interval(self):
-        return np.array([0.0, float(self._path.u_end)])
-
-
-def rigid(robot: js.Robot) -> js.Robot:
-    return js.perturb_robot(robot, damping=0.0, coulomb=0.0)
-
-
-def c_model(name: str) -> mujoco.MjModel:
-    m = js.mj_model(name)
-    m.dof_damping[:] = 0.0
-    return m
-
-
-def c_inverse(m, d, q, dq, ddq):
-    """τ of every sample (rows) by MuJoCo's C API."""
-    out = np.empty_like(q)
-    for i in range(q.shape[0]):
-        d.qpos[:], d.qvel[:], d.qacc[:] = q[i], dq[i], ddq[i]
-        mujoco.mj_inverse(m, d)
-        out[i] = d.qfrc_inverse
-    return out
-
-
-def excess(x, lim) -> float:
-    lo, hi = np.asarray(lim.lo), np.asarray(lim.hi)
-    return float(np.max(np.maximum(np.maximum(x - hi, lo - x), 0.0) / (hi - lo)))
-
-
-def recheck(m, d, q, dq, ddq, dt, lim) -> dict:
-    """Violations of the five limits of a sampled trajectory (fractions of each range)."""
-    tau = c_inverse(m, d, q, dq, ddq)
-    dddq = np.diff(ddq, axis=0) / dt
-    dtau = np.diff(tau, axis=0) / dt
-    return {"qd": excess(dq, lim.qd), "qdd": excess(ddq, lim.qdd), "qddd": excess(dddq, lim.qddd),
-            "tau": excess(tau, lim.tau), "taud": excess(dtau, lim.taud)}
-
-
-def problems(n_panda: int):
-    rp = {"name": "rp", "paths": [js.rp_ellipse()], "robot": rigid(js.load_robot("rp")), "limits": js.rp_limits(),
-          "c": c_model("rp")}
-    rng = np.random.default_rng(0)
-    panda_paths = [js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7))) for _ in range(n_panda)]
-    panda = {"name": "panda7", "paths": panda_paths, "robot": rigid(js.load_robot("panda7")),
-             "limits": js.panda_limits(), "c": c_model("panda7")}
-    return [rp, panda]
-
-
-def subset(lim: js.JointLimits, which: str) -> js.JointLimits:
-    soft = lambda x: js.Limit(100 * x.lo, 100 * x.hi)  # noqa: E731  jerk that does not bind
-    if which == "va":
-        return js.JointLimits(qd=lim.qd, qdd=lim.qdd, qddd=soft(lim.qddd))
-    if which == "vt":
-        return js.JointLimits(qd=lim.qd, qddd=soft(lim.qddd), tau=lim.tau)
-    return lim
-
-
-_TP: dict = {}
-
-
-def toppra_path(path: js.Path, grid: int) -> JaxscalePath:
-    """Cached and warmed (its jitted evaluation compiled for the grid) outside the timing."""
-    key = id(path)
-    if key not in _TP:
-        tp = JaxscalePath(path)
-        for order in (0, 1, 2):
-            tp(np.linspace(0.0, float(path.u_end), grid + 1), order)
-        _TP[key] = (path, tp)
-    return _TP[key][1]
-
-
-def run_toppra(path: js.Path, prob: dict, which: str, grid: int):
-    lim = prob["limits"]
-    tp = toppra_path(path, grid)
-    cons = [toppra.constraint.JointVelocityConstraint(np.stack([lim.qd.lo, lim.qd.hi], 1))]
-    if which in ("va", "all"):
-        cons.append(toppra.constraint.JointAccelerationConstraint(np.stack([lim.qdd.lo, lim.qdd.hi], 1)))
-    if which in ("vt", "all"):
-        m, d = prob["c"], mujoco.MjData(prob["c"])
-
-        def inv_dyn(q, dq, ddq):
-            q, dq, ddq = (np.atleast_2d(x) for x in (q, dq, ddq))
-            tau = c_inverse(m, d, q, dq, ddq)
-            return tau[0] if tau.shape[0] == 1 else tau
-
-        cons.append(toppra.constraint.JointTorqueConstraint(inv_dyn, np.stack([lim.tau.lo, lim.tau.hi], 1),
-                                                            np.zeros(tp.dof)))
-    gridpoints = np.linspace(0.0, float(path.u_end), grid + 1)
-    t0 = time.perf_counter()
-    algo = toppra.algorithm.TOPPRA(cons, tp, gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
-    traj = algo.compute_trajectory(0.0, 0.0)
-    seconds = time.perf_counter() - t0
-    if traj is None:
-        return None, seconds, None
-    fine = DT / 10
-    ts = np.arange(0.0, traj.duration + fine / 2, fine)
-    q, dq, ddq = traj(ts), traj(ts, 1), traj(ts, 2)
-    viol = recheck(prob["c"], mujoco.MjData(prob["c"]), q, dq, ddq, fine, lim)
-    return float(traj.duration), seconds, viol
-
-
-SAFETY = 1.0
-CURVE = 512  # points of the velocity curve (js.with_velocity_curve), as in the property suite; 0: none
-
-
-def make_scaler(path, prob, which, margin):
-    """One path's scaler (its velocity curve built here: call it per path, inside vmap for a batch)."""
-    lim = subset(prob["limits"], which)
-    robot = prob["robot"] if lim.tau is not None else None
-    sc = js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16, lookahead_safety=SAFETY,
-                   feasibility_margin=margin)
-    return js.with_velocity_curve(sc, CURVE) if CURVE else sc
-
-
-def run_jaxscale(path, prob, which, n_steps, margin):
-    sc = make_scaler(path, prob, which, margin)
-    law = js.constant_speed(0.0, u0=float(path.u_end))  # u_d = u_end: a reference far ahead
-    fn = jax.jit(js.scale, static_argnums=2)
-    tr = jax.block_until_ready(fn(sc, law, n_steps))
-    s = tr.samples
-    n = int(np.argmax(np.asarray(s.done))) + 1 if bool(np.any(np.asarray(s.done))) else n_steps
-    q, dq, ddq = (np.asarray(x)[:n] for x in (s.q, s.dq, s.ddq))
-    viol = recheck(prob["c"], mujoco.MjData(prob["c"]), q, dq, ddq, DT, prob["limits"])
-    # also the FD of q against the reported q̇ (the output itself, not the scaler's own numbers)
-    fd = np.diff(q, axis=0) / DT
-    viol["fd_qd"] = float(np.max(np.abs(fd - 0.5 * (dq[1:] + dq[:-1]))))
-    return float(tr.traversal_time), viol
-
-
-def rp_batch(batch: int) -> js.Path:
-    """The throughput batch of the RP problem: ``batch`` ellipses, each axis ×U(0.95, 1.05), stacked."""
-    rng = np.random.default_rng(1)
-    return js.stack_paths([js.rp_ellipse(0.4 * f, 0.8 * g) for f, g in rng.uniform(0.95, 1.05, (batch, 2))])
+from jaxscale.testing.peers import (  # noqa: E402, F401  (the names sibling scripts read as tc.X)
+    CURVE,
+    DT,
+    HOME,
+    SAFETY,
+    make_scaler,
+    problems,
+    rp_batch,
+    run_jaxscale,
+    run_toppra,
+    subset,
+)
 
 
 def throughput(prob, which, batch, n_steps, repeats):

@@ -15,8 +15,8 @@ limits = js.JointLimits(
     qdd=js.limit([-8.0, -8.0], [10.0, 10.0]),
     qddd=js.limit([-110.0, -110.0], [180.0, 180.0]),
 )
-scaler = js.Scaler(js.rp_ellipse(), limits, dt=1e-3, lookahead_points=16)
-traj = jax.jit(js.scale, static_argnums=2)(scaler, js.paper_time_law(), 7000)
+scaler = js.Scaler(js.paper.rp_ellipse(), limits, dt=1e-3, lookahead_points=16)
+traj = jax.jit(js.scale, static_argnums=2)(scaler, js.paper.paper_time_law(), 7000)
 s = traj.samples
 print(f"traversal time {float(traj.traversal_time):.3f} s (u_d reaches 2π at 4.522 s)")
 for name, x, lim in (("q̇", s.dq, limits.qd), ("q̈", s.ddq, limits.qdd), ("q⃛", s.dddq, limits.qddd)):

@@ -68,12 +68,12 @@ def run(path_name: str, speed: float, cycles: int, n_steps: int, jerk_threshold:
         acc_threshold: float = 0.0, log=print, only: list[str] | None = None) -> list[dict]:
     robot, limits = None, LIMITS
     if path_name.startswith("panda"):  # a random spline for the 7-DOF arm, all five limits
-        robot, limits = js.load_robot("panda7"), js.panda_limits()
+        robot, limits = js.load_robot("panda7"), js.paper.panda_limits()
         rng = np.random.default_rng(int(path_name.split("-")[1]))
         home = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
         path = js.spline_path(home + rng.uniform(-0.5, 0.5, (5, 7)))
     else:
-        path = {"path2": js.thesis_path2(), "path3": js.thesis_path3()}[path_name]
+        path = {"path2": js.paper.thesis_path2(), "path3": js.paper.thesis_path3()}[path_name]
     law = js.constant_speed(speed)
     rows = []
     for name, (sc, adapt) in variants(path, limits, robot).items():
@@ -82,7 +82,7 @@ def run(path_name: str, speed: float, cycles: int, n_steps: int, jerk_threshold:
         psi, hist = 1.0, None
         if adapt:
             log(f"{path_name} {name}: adapting ψ")
-            hist = js.adapt_psi(sc, law, n_steps, cycles=cycles, jerk_threshold=jerk_threshold,
+            hist = js.studies.adapt_psi(sc, law, n_steps, cycles=cycles, jerk_threshold=jerk_threshold,
                                 acc_threshold=acc_threshold, log=log)
             psi = hist.converged if hist.converged > 0 else hist.psi[-1]
         sc = dataclasses.replace(sc, psi=psi)

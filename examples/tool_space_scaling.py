@@ -61,7 +61,7 @@ def tool_paths() -> dict[str, js.ToolPath]:
 def joint_path(robot: js.Robot, tp: js.ToolPath) -> js.Path:
     """IK path of ``tp`` (joint 3 fixed at 0), on the branch reached from HOME by a straight
     approach of the tool to the path's start."""
-    p_home, _ = js.forward_kinematics(js.kinematic_chain(robot), jnp.asarray(HOME))
+    p_home, _ = js.path.forward_kinematics(js.path.kinematic_chain(robot), jnp.asarray(HOME))
     p0, r0 = tp(0.0)
     approach = js.ik_path(robot, js.tool_line(np.asarray(p_home), np.asarray(p0), np.asarray(r0)), HOME,
                           fixed={2: 0.0})
@@ -76,7 +76,7 @@ def excess(x: np.ndarray, lim: js.Limit) -> np.ndarray:
 
 
 def recheck(mj, tp: js.ToolPath, q: np.ndarray, u: np.ndarray, limits: js.JointLimits) -> dict:
-    pos, v, a, j = js.sampled_tool_motion(mj, q, DT)
+    pos, v, a, j = js.path.sampled_tool_motion(mj, q, DT)
     p_d = np.asarray(jax.vmap(lambda s: tp(s)[0])(jnp.asarray(u)))
     out = {"path_error_m": float(np.max(np.linalg.norm(pos - p_d, axis=1)))}
     for name, x, lim in (("tool_v", v, TOOL_LIMITS.v), ("tool_a", a, TOOL_LIMITS.a), ("tool_j", j, TOOL_LIMITS.j)):
@@ -90,7 +90,7 @@ def recheck(mj, tp: js.ToolPath, q: np.ndarray, u: np.ndarray, limits: js.JointL
 def run(name: str, tp: js.ToolPath, speed: float, lookahead: int, n_steps: int) -> dict:
     robot = js.load_robot("panda7")
     mj = js.mj_model("panda7")
-    lim = js.panda_limits()
+    lim = js.paper.panda_limits()
     limits = js.JointLimits(qd=lim.qd, qdd=lim.qdd, qddd=lim.qddd)
     path = joint_path(robot, tp)
     # the joints at the constant tool speed V_TOOL without scaling

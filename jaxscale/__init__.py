@@ -1,85 +1,146 @@
 """jaxscale: online trajectory scaling for robot manipulators, in JAX.
 
-Block diagram (paper Fig. 2): time-law generator → bounds estimator → scaling filter →
-path generator → controller → plant. One private module per block; this is the flat
-public API.
+Block diagram (paper Fig. 2), one subpackage per block: time law (:mod:`jaxscale.timelaw`)
+→ bounds estimator (:mod:`jaxscale.bounds`) → scaling filter (:mod:`jaxscale.filter`) →
+path generator (:mod:`jaxscale.path`) → controller → plant (:mod:`jaxscale.closedloop`),
+with the robot's dynamics in :mod:`jaxscale.dynamics` and the online scaler, which chains
+estimator, filter and path generator for one control period, in :mod:`jaxscale.scaler`.
+Around them: :mod:`jaxscale.checks` (validation, diagnosis), :mod:`jaxscale.paper` (the
+source documents' scenarios and the demo), :mod:`jaxscale.studies` (Monte-Carlo, tuning,
+ψ adaptation, sharded batches); :mod:`jaxscale.testing` (the randomised property suite) and
+:mod:`jaxscale.cli` are imported on their own.
+
+The common path is flat (``js.Scaler``, ``js.scale``, ``js.limit``, ...); the rest lives in
+the namespaces (``js.paper.rp_ellipse``, ``js.studies.tune``, ``js.bounds.Rows``, ...).
 """
 
-from ._adaptation import CycleCheck, PsiAdaptation, adapt_psi, check_cycle, is_clean
-from ._bounds import (
-    BIG,
+from . import bounds, checks, closedloop, dynamics, filter, paper, path, scaler, studies, timelaw
+from .bounds import (
     Binding,
+    Bounds,
     BoundsReport,
     JointLimits,
     Kind,
     Limit,
     PathLimits,
-    Rows,
     ToolLimits,
-    limit,
-    row_interval,
-)
-from ._controller import Controller, rp_gains
-from ._diagnostics import Event, check_metrics, check_trajectory, diagnose
-from ._filter import Bounds, FilterState, Reference, filter_init, filter_step
-from ._kinematics import Chain, forward_kinematics, kinematic_chain
-from ._montecarlo import Draws, Study, draw, load_study, run_sample, run_study, sample_closed_loop, write_study
-from ._path import (
-    Path,
-    PathDerivatives,
-    ToolDerivatives,
-    path_derivatives,
-    rp_ellipse,
-    spline_path,
-    stack_paths,
-    thesis_path2,
-    thesis_path3,
-)
-from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, saturate, sensor_init
-from ._robot import (
-    BUILTIN_MODELS,
-    Measurement,
-    Robot,
-    TorqueTerms,
-    load_robot,
-    mj_model,
-    model_path,
-    panda_limits,
-    perturb_robot,
-)
-from ._scaler import (
-    Sample,
-    Scaler,
-    ScalerState,
-    Torques,
-    Trajectory,
-    compile_step,
     estimate_bounds,
-    reference_at,
-    scale,
-    scaler_init,
-    scaler_step,
+    limit,
     with_velocity_curve,
 )
-from ._scenarios import PAPER_ERRORS, SCENARIOS, paper_scenario, rp_limits
-from ._sharding import batch_axes, batch_mesh, replicate, scale_batch, shard_batch, sharded_vmap, simulate_batch
-from ._simulate import ClosedLoop, Metrics, Signals, distance_to_curve, simulate
-from ._timelaw import (
+from .checks import Event, check_metrics, check_scaler, check_time_law, check_trajectory, diagnose
+from .closedloop import ClosedLoop, Controller, Metrics, Plant, Sensor, Signals, simulate
+from .dynamics import Measurement, Robot, load_robot, mj_model, model_path, perturb_robot
+from .filter import FilterState, filter_init, filter_step
+from .path import (
+    Path,
+    PathDerivatives,
+    ToolPath,
+    ik_path,
+    path_derivatives,
+    spline_path,
+    stack_paths,
+    tool_circle,
+    tool_line,
+    with_tool,
+)
+from .scaler import Sample, Scaler, ScalerState, Torques, Trajectory, compile_step, scale, scaler_init, scaler_step
+from .studies import batch_axes, scale_batch, simulate_batch
+from .timelaw import (
+    Reference,
     TimeLaw,
     constant_speed,
     double_s,
     evaluate_time_law,
-    paper_time_law,
     piecewise_polynomial,
+    reference_at,
     stack_time_laws,
 )
-from ._tool import ToolPath, ik_path, sampled_tool_motion, tool_circle, tool_line, with_tool
-from ._tuning import Weights as TuningWeights
-from ._tuning import apply_params as apply_tuning_params
-from ._tuning import initial_params as tuning_initial_params
-from ._tuning import objective as tuning_objective
-from ._tuning import objective_value_and_grad as tuning_value_and_grad
-from ._tuning import tune, value_and_grad_fwd
-from ._validate import check_scaler, check_time_law
 
 __version__ = "0.1.0"
+
+__all__ = [
+    # namespaces
+    "bounds",
+    "checks",
+    "closedloop",
+    "dynamics",
+    "filter",
+    "paper",
+    "path",
+    "scaler",
+    "studies",
+    "timelaw",
+    # time law
+    "Reference",
+    "TimeLaw",
+    "constant_speed",
+    "double_s",
+    "evaluate_time_law",
+    "piecewise_polynomial",
+    "reference_at",
+    "stack_time_laws",
+    # path
+    "Path",
+    "PathDerivatives",
+    "ToolPath",
+    "ik_path",
+    "path_derivatives",
+    "spline_path",
+    "stack_paths",
+    "tool_circle",
+    "tool_line",
+    "with_tool",
+    # dynamics
+    "Measurement",
+    "Robot",
+    "load_robot",
+    "mj_model",
+    "model_path",
+    "perturb_robot",
+    # bounds estimator
+    "Binding",
+    "Bounds",
+    "BoundsReport",
+    "JointLimits",
+    "Kind",
+    "Limit",
+    "PathLimits",
+    "ToolLimits",
+    "estimate_bounds",
+    "limit",
+    "with_velocity_curve",
+    # filter
+    "FilterState",
+    "filter_init",
+    "filter_step",
+    # scaler
+    "Sample",
+    "Scaler",
+    "ScalerState",
+    "Torques",
+    "Trajectory",
+    "compile_step",
+    "scale",
+    "scaler_init",
+    "scaler_step",
+    # closed loop
+    "ClosedLoop",
+    "Controller",
+    "Metrics",
+    "Plant",
+    "Sensor",
+    "Signals",
+    "simulate",
+    # checks
+    "Event",
+    "check_metrics",
+    "check_scaler",
+    "check_time_law",
+    "check_trajectory",
+    "diagnose",
+    # batches
+    "batch_axes",
+    "scale_batch",
+    "simulate_batch",
+]

@@ -1,4 +1,4 @@
-from jaxscale._env import set_default_xla_flags  # noqa: E402
+from jaxscale._util.env import set_default_xla_flags  # noqa: E402
 
 # The tests compile many large programs and run each of them briefly. With LLVM's
 # optimisation level at 0 (XLA's HLO passes, fusion included, are unchanged) the RP scaler

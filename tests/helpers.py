@@ -65,3 +65,16 @@ def settle_index(out, target, tol=1e-9):
     ok = (np.abs(u - target) <= tol * max(1.0, abs(target))) & (np.abs(du) <= 1e-7) & (np.abs(ddu) <= 1e-6)
     bad = np.nonzero(~ok)[0]
     return 0 if bad.size == 0 else int(bad[-1]) + 2
+
+
+def check_limits_by_finite_differences(samples, limits, dt, n, rtol):
+    """Re-check q_d's velocity, acceleration and jerk from differences of sampled q."""
+    q = np.asarray(samples.q[:n])
+    worst = {}
+    for order, lim in ((1, limits.qd), (2, limits.qdd), (3, limits.qddd)):
+        fd = np.diff(q, order, axis=0) / dt**order
+        lo, hi = np.asarray(lim.lo), np.asarray(lim.hi)
+        span = hi - lo
+        worst[order] = float(np.max(np.maximum(fd - hi, lo - fd) / span))
+        assert worst[order] <= rtol, (order, worst[order])
+    return worst

@@ -1,0 +1,78 @@
+"""The feasibility bound R̃⁺: the largest u̇ at which the acceleration interval still holds
+[−κm, κm] (the maximum-velocity curve of the acceleration rows, with a margin)."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .._util.loops import rounds
+from ._at_speed import acc_interval
+from ._config import Config
+from ._kinematic import kinematic_levels
+from ._limits import BIG
+from ._rows import intersect
+from ._torque import speed_terms_of
+
+EXP_ROUNDS = 6  # of the feasibility search's rounds, those on the exponent (:func:`feasible_speed`)
+
+
+CREEP = 1e-3  # u/s: the feasibility bound R̃⁺ is not lowered below this where the rows admit ü = 0
+
+
+def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
+    """Largest u̇ ≤ v_max keeping [−κm, κm] ⊂ [S⁻, S⁺] (see ``Scaler.feasibility_margin``).
+
+    ``iters`` rounds in all: EXP_ROUNDS on the exponent (u̇ = v_max·2^e, e ∈ [−2^EXP_ROUNDS, 0])
+    bracket the answer within a factor 2, the rest halve that bracket, so its relative
+    error is at most 2^(EXP_ROUNDS − iters) ≈ 5.8e-11 whatever v_max is (for answers above
+    v_max·2^−64). A plain bisection of [0, v_max] errs by v_max·2^−iters: with torque limits
+    and no velocity rows v_max is ``BIG`` = 1e10, and R̃⁺ of the paper's torque-only scaler
+    came out up to 0.009 (0.39 %) low. Either way the result is on the feasible side.
+    """
+    v_max = jnp.clip(v_max, 0.0, BIG)
+    st = speed_terms_of(scaler, d) if st is None else st
+    zero = jnp.zeros_like(v_max)
+    iv0 = acc_interval(scaler, d, zero, st)
+    m = scaler.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
+
+    def ok(v):
+        iv = acc_interval(scaler, d, v, st)
+        return (iv.lo <= -m) & (iv.hi >= m) & ~iv.empty
+
+    def halve_exponent(c):
+        e_lo, e_hi = c
+        e = (e_lo + e_hi) // 2
+        good = ok(jnp.ldexp(v_max, e))
+        return jnp.where(good, e, e_lo), jnp.where(good, e_hi, e)
+
+    def body(c):
+        lo, hi = c
+        mid = 0.5 * (lo + hi)
+        good = ok(mid)
+        return jnp.where(good, mid, lo), jnp.where(good, hi, mid)
+
+    n_exp = min(EXP_ROUNDS, iters)
+    floor = -(2**EXP_ROUNDS)  # not tested: below v_max·2^floor nothing is known to be feasible
+    e0 = jnp.zeros(jnp.shape(v_max), jnp.int32)
+    e_lo, e_hi = rounds(n_exp, halve_exponent, (e0 + floor, e0))
+    lo = jnp.where(e_lo > floor, jnp.ldexp(v_max, e_lo), zero)
+    lo, _ = rounds(iters - n_exp, body, (lo, jnp.ldexp(v_max, e_hi)), unroll=4)
+    v = jnp.where(ok(v_max), v_max, lo)
+    # A near-stop point of the path (f' → 0 for every joint at one u): m grows like 1/|f'|
+    # (the torque rows allow any ü when M f' → 0) while the torque-rate margin rows at speed
+    # v allow ü only up to ~lim/((a1' + 2b)v), so the margin drives R̃⁺ to 0 at the point
+    # and u stalls there (seed-16 cases 49822, 27188 of the property suite: u̇ = 0 for the
+    # last 4.8 s, 4e-5 short of the point). The margin is then waived down to a creep speed,
+    # where the rows themselves still admit ü = 0 (a nonempty interval holding 0).
+    v_c = jnp.minimum(v_max, CREEP)
+    iv_c = acc_interval(scaler, d, v_c, st)
+    creep = (iv_c.lo <= 0.0) & (iv_c.hi >= 0.0) & ~iv_c.empty
+    v = jnp.where(creep, jnp.maximum(v, v_c), v)
+    return jnp.where(scaler.feasibility_margin < 0, v_max, v)
+
+
+def velocity_bound(scaler: Config, d, du, st):
+    """R⁺ at path derivatives d: the velocity rows (kinematic, so the speed du only sets
+    the shapes), lowered to the feasibility bound R̃⁺ (speed terms ``st``)."""
+    _, vel, _, _ = kinematic_levels(scaler, d, du, jnp.zeros_like(du))
+    return feasible_speed(scaler, d, intersect(vel).hi, st=st)

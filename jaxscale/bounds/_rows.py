@@ -1,0 +1,172 @@
+"""Rows and their intersection: the algebra every constraint source shares.
+
+Every limit is a *row* ``lo ≤ c·x + d ≤ hi`` on the scalar x = u̇, ü or u⃛ of its level
+(paper (32)–(36)). A row's admissible set is an interval (empty when c = 0 and
+d ∉ [lo, hi]); the bounds handed to the filter, (37)–(39), are the intersection over the
+rows of each level. Each group of rows is tagged with a :class:`Kind`, so that the
+estimator reports which joint and which kind of limit binds each bound.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ._limits import BIG, Limit
+
+Array = jax.Array
+
+
+class Kind(enum.IntEnum):
+    """Kind of limit that a row represents (reported as the binding kind)."""
+
+    NONE = -1
+    PATH = 0  # user limits on u̇, ü, u⃛ themselves (3.15)–(3.17)
+    VELOCITY = 1  # joint velocity (8), (34)
+    ACCELERATION = 2  # joint acceleration (9), (35)
+    JERK = 3  # joint jerk (10), (36)
+    TORQUE = 4  # generalised force (6), (24)
+    TORQUE_RATE = 5  # generalised-force derivative (7), (31)
+    TOOL = 6  # tool-frame rows (thesis ch. 3)
+    LOOKAHEAD = 7  # R⁺ lowered by the velocity look-ahead (braking to a bound ahead)
+    FEASIBILITY = 8  # R⁺ lowered so that [S⁻, S⁺] keeps a braking and accelerating margin
+    JERK_MARGIN = 9  # S± bounded so that the jerk-level rows keep authority of both signs
+
+
+class Rows(NamedTuple):
+    """A group of rows lo ≤ c·x + d ≤ hi, arrays of shape (..., m), all of one kind."""
+
+    kind: int
+    c: Array
+    d: Array
+    lo: Array
+    hi: Array
+
+
+class Interval(NamedTuple):
+    lo: Array
+    hi: Array
+    empty: Array  # lo > hi, or a c = 0 row whose d is outside its limits
+    kind_lo: Array
+    joint_lo: Array
+    kind_hi: Array
+    joint_hi: Array
+
+
+class Binding(NamedTuple):
+    """Which kind of limit (:class:`Kind`) and which joint (−1: none) binds each bound."""
+
+    kind: Array  # (..., 6) in the order of Bounds' fields
+    joint: Array  # (..., 6)
+
+
+class Bounds(NamedTuple):
+    """Bounds on u̇ (R⁻, R⁺), ü (S⁻, S⁺) and u⃛ (U⁻, U⁺) for one control step."""
+
+    du_min: Array | float
+    du_max: Array | float
+    ddu_min: Array | float
+    ddu_max: Array | float
+    dddu_min: Array | float
+    dddu_max: Array | float
+
+
+class BoundsReport(NamedTuple):
+    bounds: Bounds
+    binding: Binding
+    empty: Array  # (..., 3): velocity, acceleration, jerk interval empty
+    # The jerk a ramp of ü to 0 can count on throughout (U⁻ while ü > 0, U⁺ while ü < 0):
+    # no larger in size than the jerk bound now, and than its value at the ramp's end.
+    # None: the jerk bounds themselves (see ``jerk_authority`` in ``_authority``).
+    ramp_jerk: Limit | None = None
+    # The u where the look-ahead's anticipated S⁺ inside the ramp ü → 0 is tightest (+inf:
+    # none), read again at the next step (``ScalerState.watch``). None: no look-ahead.
+    watch: Array | None = None
+
+
+def _finite(x, dtype):
+    return jnp.clip(jnp.asarray(x, dtype), -BIG, BIG)
+
+
+def row_interval(c, d, lo, hi):
+    """Admissible x of one row: (x_lo, x_hi, empty) (FORMULATION §2)."""
+    pos, neg = c > 0, c < 0
+    zero = ~(pos | neg)
+    cs = jnp.where(zero, 1.0, c)
+    a, b = (lo - d) / cs, (hi - d) / cs
+    x_lo = jnp.where(pos, a, jnp.where(neg, b, -BIG))
+    x_hi = jnp.where(pos, b, jnp.where(neg, a, BIG))
+    empty = zero & ((d < lo) | (d > hi))
+    return x_lo, x_hi, empty
+
+
+def intersect(groups: Sequence[Rows]) -> Interval:
+    """Intersection of the intervals of all rows of one level, with the binding rows.
+
+    The rows' joint axes are short (one entry per joint), so the max/min over them and the
+    binding row are taken column by column as element-wise selects, which XLA fuses with
+    the rows themselves (an array reduction, an arg-max and a gather each end a fusion: on
+    the CPU an unbatched step paid a kernel for each). The result is that of max/argmax over
+    the concatenated rows: the first binding row wins a tie, and a NaN in any row propagates
+    to the bound (and is its binding row).
+    """
+    dtype = jnp.result_type(*[g.c for g in groups])
+    cols = []
+    for g in groups:
+        c = jnp.asarray(g.c, dtype)
+        d, lo, hi = (jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi))
+        x_lo, x_hi, empty = row_interval(c, d, lo, hi)
+        for j in range(c.shape[-1]):
+            joint = -1 if g.kind == Kind.PATH else j
+            cols.append((x_lo[..., j], x_hi[..., j], empty[..., j], int(g.kind), joint))
+    shape = jnp.broadcast_shapes(*[col[0].shape for col in cols])
+    b = lambda x: jnp.broadcast_to(x, shape)  # noqa: E731
+    lo, hi, empty = b(cols[0][0]), b(cols[0][1]), b(cols[0][2])
+    k_lo = k_hi = jnp.full(shape, cols[0][3])
+    j_lo = j_hi = jnp.full(shape, cols[0][4])
+    for x_lo, x_hi, e, kind, joint in cols[1:]:
+        up = jnp.isnan(x_lo) | (x_lo > lo)  # strict: the first of equal rows stays binding
+        down = jnp.isnan(x_hi) | (x_hi < hi)
+        up, down = up & ~jnp.isnan(lo), down & ~jnp.isnan(hi)  # a NaN bound stays NaN
+        lo, k_lo, j_lo = jnp.where(up, x_lo, lo), jnp.where(up, kind, k_lo), jnp.where(up, joint, j_lo)
+        hi, k_hi, j_hi = jnp.where(down, x_hi, hi), jnp.where(down, kind, k_hi), jnp.where(down, joint, j_hi)
+        empty = empty | e
+    return Interval(lo, hi, (lo > hi) | empty, k_lo, j_lo, k_hi, j_hi)
+
+
+def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
+    """Bounds (37)–(39) from the rows of each level, with binding rows and empty flags."""
+    iv, ia, ij = intersect(vel), intersect(acc), intersect(jerk)
+    bounds = Bounds(iv.lo, iv.hi, ia.lo, ia.hi, ij.lo, ij.hi)
+    kind = jnp.stack([iv.kind_lo, iv.kind_hi, ia.kind_lo, ia.kind_hi, ij.kind_lo, ij.kind_hi], -1)
+    joint = jnp.stack([iv.joint_lo, iv.joint_hi, ia.joint_lo, ia.joint_hi, ij.joint_lo, ij.joint_hi], -1)
+    empty = jnp.stack([iv.empty, ia.empty, ij.empty], -1)
+    return BoundsReport(bounds, Binding(kind, joint), empty)
+
+
+def tag(binding: Binding, i: int, where, kind, joint) -> Binding:
+    """Binding with bound i (the order of Bounds' fields) set to (kind, joint) where ``where``."""
+    return Binding(binding.kind.at[..., i].set(jnp.where(where, kind, binding.kind[..., i])),
+                           binding.joint.at[..., i].set(jnp.where(where, joint, binding.joint[..., i])))
+
+
+def lower_du_max(report: BoundsReport, v, kind) -> BoundsReport:
+    """R⁺ ← min(R⁺, v), tagging the binding kind where v is the smaller."""
+    b = report.bounds
+    return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v)),
+                           binding=tag(report.binding, 1, v < b.du_max, int(kind), -1))
+
+
+def resolve_crossed(bounds: Bounds) -> Bounds:
+    """Safe behaviour on an empty acceleration interval (S⁻ > S⁺): some row is violated
+    whatever the filter does, so it brakes: both sides become min(S⁺, 0) (the smaller bound,
+    and never a forced acceleration, which made the motion run away when S⁺ > 0). Velocity
+    and jerk pairs are resolved by the filter (midpoint)."""
+    crossed = bounds.ddu_min > bounds.ddu_max
+    s = jnp.minimum(bounds.ddu_max, 0.0)
+    return bounds._replace(ddu_min=jnp.where(crossed, s, bounds.ddu_min),
+                           ddu_max=jnp.where(crossed, s, bounds.ddu_max))

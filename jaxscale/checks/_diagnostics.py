@@ -1,0 +1,179 @@
+"""Infeasibility diagnosis (issue 8): when, which joint, which limit, and what the scaler did."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+from jax.experimental import checkify
+
+from ..bounds import Kind
+from ..closedloop import Metrics
+
+LEVELS = ("velocity", "acceleration", "jerk")
+_SYMBOL = (("R⁻", "R⁺"), ("S⁻", "S⁺"), ("U⁻", "U⁺"))
+ACTION = (
+    "the filter used the midpoint of [R⁺, R⁻] as both velocity bounds",
+    "the scaler applied min(S⁺, 0) to both sides: it brakes (never a forced acceleration)",
+    "the filter used the midpoint of [U⁺, U⁻] as both jerk bounds",
+)
+
+
+class Event(NamedTuple):
+    """One run of consecutive samples with an empty interval at one level."""
+
+    level: str  # "velocity", "acceleration" or "jerk"
+    t_first: float
+    t_last: float
+    n_samples: int
+    lower: tuple[str, int]  # (limit kind, joint) that set the lower bound at t_first (−1: none / path)
+    upper: tuple[str, int]
+    gap: float  # max over the run of lower − upper
+    action: str
+
+    def __str__(self) -> str:
+        lo, hi = _SYMBOL[LEVELS.index(self.level)]
+        return (f"{self.level} interval empty ({lo} > {hi} by up to {self.gap:.3g}) for {self.n_samples} samples, "
+                f"t = {self.t_first:.4f} … {self.t_last:.4f} s: {lo} from {self.lower[0]} (joint {self.lower[1]}), "
+                f"{hi} from {self.upper[0]} (joint {self.upper[1]}); {self.action}")
+
+
+def _kind(k: int) -> str:
+    try:
+        return Kind(int(k)).name.lower()
+    except ValueError:
+        return f"kind {int(k)}"
+
+
+def diagnose(trajectory) -> list[Event]:
+    """Events of empty bound intervals in an unbatched :class:`~jaxscale.Trajectory`.
+
+    Samples after u reached the path end are ignored. An empty list: the bounds were
+    consistent at every sample.
+    """
+    s = trajectory.samples
+    empty = np.asarray(s.empty, bool)
+    if empty.ndim != 2:
+        raise ValueError(f"trajectory: expected one unbatched run (empty of shape (n, 3)), got {empty.shape}")
+    t = np.asarray(s.t)
+    moving = ~np.asarray(s.done, bool)
+    b = s.bounds
+    pairs = ((b.du_min, b.du_max), (b.ddu_min, b.ddu_max), (b.dddu_min, b.dddu_max))
+    kind, joint = np.asarray(s.binding.kind), np.asarray(s.binding.joint)
+    events = []
+    for lev in range(3):
+        e = empty[:, lev] & moving
+        if not e.any():
+            continue
+        lo, hi = (np.asarray(x) for x in pairs[lev])
+        idx = np.flatnonzero(e)
+        starts = np.r_[idx[0], idx[1:][np.diff(idx) > 1]]
+        ends = np.r_[idx[:-1][np.diff(idx) > 1], idx[-1]]
+        for a, z in zip(starts, ends, strict=True):
+            gap = float(np.max(lo[a:z + 1] - hi[a:z + 1]))
+            events.append(Event(LEVELS[lev], float(t[a]), float(t[z]), int(z - a + 1),
+                                (_kind(kind[a, 2 * lev]), int(joint[a, 2 * lev])),
+                                (_kind(kind[a, 2 * lev + 1]), int(joint[a, 2 * lev + 1])), gap, ACTION[lev]))
+    return sorted(events, key=lambda ev: ev.t_first)
+
+
+# --- checkify: the same flags as run-time errors, where the user asks for them ----------
+
+def _first_check(mask, t, msg: str, **fmt) -> None:
+    """``checkify.check`` that ``mask`` (runs × samples) is all False; the message gets the
+    run index, the time (unless ``t`` is None) and ``fmt`` (arrays of the same shape) at the
+    first True sample."""
+    flat = jnp.reshape(mask, (-1,))
+    i = jnp.argmax(flat)
+    n = mask.shape[-1]
+    at = {k: jnp.reshape(v, (-1,))[i] for k, v in fmt.items()}
+    if t is not None:
+        at["t"] = jnp.reshape(t, (-1,))[i]
+    checkify.check(~jnp.any(flat), msg, run=i // n, **at)
+
+
+def check_trajectory(trajectory, *, allow_empty: bool = False, require_finished: bool = False) -> None:
+    """Turn a :class:`~jaxscale.Trajectory`'s flags into ``jax.experimental.checkify`` errors.
+
+    Call it inside a function you transform with ``checkify.checkify`` (jit and vmap
+    compose); ``err.throw()`` then raises on the first offending sample, naming the run (the
+    flat index over any batch axes in front of time), the time and what went wrong:
+
+    - a non-finite reference u_d (``Sample.bad[0]``; the scaler stopped at u),
+    - a non-finite bound (``Sample.bad[1]``),
+    - a non-finite u, its derivatives or q and its derivatives (never expected: a bug),
+    - unless ``allow_empty``, an empty velocity, acceleration or jerk interval while moving,
+      with the binding :class:`~jaxscale.Kind` and joint of both bounds
+      (:func:`diagnose` lists every event of an unbatched run),
+    - with ``require_finished``, a run that did not reach the path end.
+
+    Without checkify the flags stay in the trajectory: ``any_bad``, ``any_empty``,
+    ``traversal_time`` (inf if unfinished).
+    """
+    s = trajectory.samples
+    t = jnp.asarray(s.t)
+    n = t.shape[-1]
+    runs = lambda x, *tail: jnp.reshape(jnp.asarray(x), (-1, n, *tail))  # noqa: E731
+    t2 = runs(t)
+    bad = runs(s.bad, 2)
+    _first_check(bad[..., 0], t2, "non-finite reference u_d in run {run} at t = {t} s (the scaler stopped at u)")
+    _first_check(bad[..., 1], t2, "non-finite bound in run {run} at t = {t} s")
+    finite = jnp.ones(t2.shape, bool)
+    for x in (s.u, s.du, s.ddu, s.dddu):
+        finite &= jnp.isfinite(runs(x))
+    for x in (s.q, s.dq, s.ddq, s.dddq):
+        finite &= jnp.all(jnp.isfinite(runs(x, jnp.shape(x)[-1])), axis=-1)
+    _first_check(~finite, t2, "non-finite u or q (or a derivative) in run {run} at t = {t} s")
+    if not allow_empty:
+        moving = ~runs(s.done)
+        empty = runs(s.empty, 3)
+        b = s.bounds
+        pairs = ((b.du_min, b.du_max), (b.ddu_min, b.ddu_max), (b.dddu_min, b.dddu_max))
+        kind, joint = runs(s.binding.kind, 6), runs(s.binding.joint, 6)
+        for lev, (lo, hi) in enumerate(pairs):
+            sym_lo, sym_hi = _SYMBOL[lev]
+            _first_check(
+                empty[..., lev] & moving, t2,
+                f"{LEVELS[lev]} interval empty in run {{run}} at t = {{t}} s: {sym_lo} > {sym_hi} by {{gap}}; "
+                f"{sym_lo} from limit kind {{kind_lo}} joint {{joint_lo}}, {sym_hi} from kind {{kind_hi}} "
+                f"joint {{joint_hi}} (jaxscale.Kind; joint -1: none); {ACTION[lev]}",
+                gap=runs(lo) - runs(hi), kind_lo=kind[..., 2 * lev], joint_lo=joint[..., 2 * lev],
+                kind_hi=kind[..., 2 * lev + 1], joint_hi=joint[..., 2 * lev + 1])
+    if require_finished:
+        tt = jnp.reshape(jnp.asarray(trajectory.traversal_time), (-1, 1))
+        last = runs(s.u)[:, -1:]
+        _first_check(~jnp.isfinite(tt), t2[:, -1:],
+                     "run {run} did not reach the path end: u = {u} at the last sample, t = {t} s", u=last)
+
+
+_VIOLATIONS = tuple(f for f in Metrics._fields if f.startswith("viol_"))  # qd, qdd, qddd, tau, taud
+
+
+def check_metrics(metrics, *, allow_empty: bool = False, require_finished: bool = False,
+                  max_violation: float | None = None) -> None:
+    """:func:`check_trajectory` for closed-loop :class:`~jaxscale.Metrics` (``simulate``,
+    ``run_study``): ``checkify`` errors naming the run (the flat index over the batch axes,
+    the Monte-Carlo sample of a study) for
+
+    - a NaN in u, q, q̇ or the commanded torque (``any_nan``),
+    - unless ``allow_empty``, an empty bound interval during the run (``any_empty``; record
+      the run's :class:`~jaxscale.Signals` to see when),
+    - with ``require_finished``, a run whose u never reached the path end,
+    - with ``max_violation``, a set-point velocity, acceleration or jerk, or a commanded
+      torque or torque-rate violation above it (``viol_*``, fractions of the limit's range).
+    """
+    if max_violation is not None and not (isinstance(max_violation, (int, float)) and max_violation >= 0):
+        raise ValueError(f"max_violation: a float >= 0 (fraction of each limit's range), got {max_violation!r}")
+    runs = lambda x: jnp.reshape(jnp.asarray(x), (-1, 1))  # noqa: E731  (one "sample" per run)
+    _first_check(runs(metrics.any_nan), None, "NaN in u, q, q̇ or the commanded torque in run {run}")
+    if not allow_empty:
+        _first_check(runs(metrics.any_empty), None,
+                     "an empty bound interval in run {run} (record its Signals to see when)")
+    if require_finished:
+        _first_check(~jnp.isfinite(runs(metrics.traversal_time)), None, "run {run} did not reach the path end")
+    if max_violation is not None:
+        for name in _VIOLATIONS:
+            v = runs(getattr(metrics, name))
+            msg = f"{name} = {{value}} > max_violation = {max_violation} in run {{run}}"
+            _first_check(v > max_violation, None, msg, value=v)

@@ -1,0 +1,108 @@
+"""Command line: ``jaxscale demo``, ``jaxscale scale PROBLEM.json -o OUT.npz``, ``jaxscale model NAME``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def _setup_jax() -> None:
+    # Measured on a 2-core CPU: XLA:CPU's fusion emitters make small unbatched kernels
+    # ~100x slower to run; the classic emitters are the better default for this workload.
+    from .._util.env import set_default_xla_flags
+
+    set_default_xla_flags()
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    _setup_jax()
+    from ..paper import _demo
+
+    t0 = time.perf_counter()
+    report = _demo.run(args.out, progress=lambda msg: print(msg, flush=True))
+    print(f"report written to {report} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _scale(args: argparse.Namespace) -> int:
+    _setup_jax()
+    from ._problem import ProblemError, run_file
+
+    events: list = []
+    try:
+        summary = run_file(args.problem, args.output, events)
+    except ProblemError as err:
+        print(f"jaxscale scale: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.output}: {summary}")
+    for ev in events[:10]:
+        print(f"jaxscale scale: {ev}", file=sys.stderr)
+    if len(events) > 10:
+        print(f"jaxscale scale: … {len(events) - 10} more events (js.diagnose)", file=sys.stderr)
+    if not args.strict:
+        return 0
+    problems = []
+    if not summary["reached_end"]:
+        problems.append("the path end was not reached")
+    if summary["empty_intervals"]:
+        problems.append(f"{summary['empty_intervals']} samples with an empty bound interval")
+    if summary["bad_samples"]:
+        problems.append(f"{summary['bad_samples']} samples with a non-finite reference or bound")
+    if problems:
+        print(f"jaxscale scale: --strict: {'; '.join(problems)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
+    _setup_jax()
+    from ..studies import _montecarlo
+
+    try:
+        return _montecarlo.main(args.study, args.out)
+    except ValueError as err:
+        print(f"jaxscale montecarlo: error: {err}", file=sys.stderr)
+        return 2
+
+
+def _model(args: argparse.Namespace) -> int:
+    from ..dynamics import BUILTIN_MODELS, model_path
+
+    if args.name not in BUILTIN_MODELS:
+        print(f"jaxscale model: error: unknown model {args.name!r}; known: {sorted(BUILTIN_MODELS)}", file=sys.stderr)
+        return 2
+    print(model_path(args.name))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``jaxscale`` command: ``demo``, ``scale``, ``montecarlo``, ``model``; returns the exit status."""
+    parser = argparse.ArgumentParser(prog="jaxscale", description="Online trajectory scaling in JAX.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("demo", help="scale the paper's RP problem and write a report with figures")
+    p.add_argument("--out", default="docs/demo", help="output folder (default: docs/demo)")
+    p.set_defaults(func=_demo)
+    p = sub.add_parser("scale", help="run one scaling problem described in a JSON file")
+    p.add_argument("problem")
+    p.add_argument("-o", "--output", required=True, help="output .npz")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 if the path end is not reached or a sample has an empty bound interval or a "
+                        "non-finite reference or bound (the .npz is still written)")
+    p.set_defaults(func=_scale)
+    p = sub.add_parser("montecarlo", help="run a Monte-Carlo study of the closed loop (JSON file)")
+    p.add_argument("study")
+    p.add_argument("--out", default="montecarlo", help="output folder (default: montecarlo)")
+    p.set_defaults(func=_montecarlo)
+    p = sub.add_parser("model", help="print the path of a built-in model's MJCF file")
+    p.add_argument("name")
+    p.set_defaults(func=_model)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

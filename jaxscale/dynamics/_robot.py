@@ -1,0 +1,213 @@
+"""Robot models: MJCF → inverse dynamics, torque and torque-rate rows (§3).
+
+Inverse dynamics ID(q, q̇, q̈) = Ĥ(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) + v̂(q̇) is MuJoCo's
+``qfrc_inverse`` with contacts and constraints off (rigid body, gravity, armature, joint
+damping = viscous friction V₁, joint springs) plus an explicit smooth Coulomb term
+V₂·tanh(q̇/ε). Three implementations of the same function (``load_robot(dynamics=...)``):
+``"rnea"`` (default), a recursive Newton–Euler pass over the MJCF's tree written as fused
+element-wise arithmetic (:mod:`jaxscale._rnea`), ``"rnea_compact"``, the same pass as array
+operations over the bodies (a smaller program: faster to compile), and ``"mjx"``,
+``mjx.inverse``. All are checked against MuJoCo's C ``mj_inverse``; the first is several
+times faster to run (one fused kernel; docs/benchmarks.md). MuJoCo's ``frictionloss`` (V₂
+in the MJCF) is read and zeroed: through the constraint solver it would make τ jump by 2V₂
+at every velocity reversal, so τ̇ would be unbounded there and gradients undefined. ε is
+stated per robot (default 0.05 rad/s or m/s).
+
+The torque rate τ̇ is one ``jax.jvp`` of ID along (q̇, q̈, q⃛) — no finite differences, no
+hand-written extended Newton–Euler. The robot is a pytree: its MJX model's arrays (masses,
+inertias, damping) and the Coulomb coefficients are leaves, so perturbed models batch with
+``vmap`` without recompiling.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from . import _rnea
+
+Array = jax.Array
+_MODELS = pathlib.Path(__file__).parent / "models"
+BUILTIN_MODELS = {"rp": "rp.xml", "panda7": "panda7.xml"}
+
+
+def model_path(name: str) -> pathlib.Path:
+    """Path of a built-in model's MJCF file (``jaxscale model NAME``)."""
+    if name not in BUILTIN_MODELS:
+        raise ValueError(f"model: unknown built-in model {name!r}; known: {sorted(BUILTIN_MODELS)}")
+    return _MODELS / BUILTIN_MODELS[name]
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    """Controller mode: measured q, q̇, estimated q̈ and the controller's gains (FORMULATION §3).
+
+    ``feedforward=False``: the inverse-dynamics controller (20), whose model terms are
+    evaluated at the measured state. ``True``: the feedforward controller with position and
+    velocity feedback (FCPV), whose model terms are evaluated on the reference.
+    ``tau_prev``: the torque commanded one period earlier. When given (and the scaler is
+    predictive), the torque-rate limit becomes the discrete row
+    τ̇⁻ ≤ (τ_k − τ_{k−1})/T ≤ τ̇⁺ with τ_k = a1·(ü_k + T·u⃛) + a2 at the predicted state, which
+    is what a rate-limited actuator sees; otherwise the continuous form (31) is used.
+    """
+
+    q: Array
+    dq: Array
+    ddq: Array
+    kp: Array
+    kv: Array
+    feedforward: bool = False
+    tau_prev: Array | None = None
+
+
+jax.tree_util.register_dataclass(
+    Measurement, data_fields=["q", "dq", "ddq", "kp", "kv", "tau_prev"], meta_fields=["feedforward"]
+)
+
+
+_RNEA = {"rnea": _rnea.inverse, "rnea_compact": _rnea.inverse_compact}
+DYNAMICS = (*_RNEA, "mjx")  # the values of load_robot(..., dynamics=)
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A fixed-base robot for the bounds estimator (a pytree)."""
+
+    model: mjx.Model
+    coulomb: Array  # V₂ per dof
+    eps: Array  # smoothing velocity of the Coulomb term
+    n_dof: int
+    tool_site: int = -1  # id of the MJCF site named "tool" (−1: none)
+    dynamics: str = "mjx"  # "rnea" or "rnea_compact" (with ``tree``), or "mjx"
+    tree: _rnea.Tree | None = None
+
+    def inverse_dynamics(self, q, dq, ddq) -> Array:
+        """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
+        if self.dynamics in _RNEA:
+            tau = _RNEA[self.dynamics](self.model, self.tree, q, dq, ddq)
+        else:
+            d = mjx.make_data(self.model)
+            d = d.replace(qpos=q, qvel=dq, qacc=ddq)
+            tau = mjx.inverse(self.model, d).qfrc_inverse
+        return tau + self.coulomb * jnp.tanh(dq / self.eps)
+
+    def joint_range(self) -> tuple[Array, Array]:
+        """(lo, hi) of each joint's position (±inf where the MJCF gives no range)."""
+        m = self.model
+        lim = jnp.asarray(m.jnt_limited, bool)
+        rng = jnp.asarray(m.jnt_range)
+        return jnp.where(lim, rng[:, 0], -jnp.inf), jnp.where(lim, rng[:, 1], jnp.inf)
+
+    def forward_dynamics(self, q, dq, tau) -> Array:
+        """q̈ = FD(q, q̇, τ), the inverse of :meth:`inverse_dynamics`: ``"rnea"`` solves
+        M(q)q̈ = τ − ID(q, q̇, 0) with M = ∂ID/∂q̈ (forward-mode, Cholesky); ``"mjx"`` is
+        ``mjx.forward``. Unbatched (q of shape (nv,))."""
+        if self.dynamics in _RNEA:
+            zero = jnp.zeros_like(dq)
+            bias = self.inverse_dynamics(q, dq, zero)
+            M = jax.jacfwd(lambda a: _RNEA[self.dynamics](self.model, self.tree, q, zero, a))(zero)
+            return jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(M), tau - bias)
+        d = mjx.make_data(self.model)
+        d = d.replace(qpos=q, qvel=dq, qfrc_applied=tau - self.coulomb * jnp.tanh(dq / self.eps))
+        return mjx.forward(self.model, d).qacc
+
+    def tool_position(self, q) -> Array:
+        """World position of the site named "tool" (forward kinematics by ``mjx.kinematics``)."""
+        if self.tool_site < 0:
+            raise ValueError("robot: the MJCF has no site named 'tool'")
+        d = mjx.kinematics(self.model, mjx.make_data(self.model).replace(qpos=q))
+        return d.site_xpos[self.tool_site]
+
+    def torque_rate(self, q, dq, ddq, dddq) -> tuple[Array, Array]:
+        """(τ, τ̇) with τ̇ = d/dt ID along (q̇, q̈, q⃛), by one ``jax.jvp``."""
+        return jax.jvp(self.inverse_dynamics, (q, dq, ddq), (dq, ddq, dddq))
+
+    def mass_times(self, q, x) -> Array:
+        """M(q)·x: the joint-space inertia times x (ID is affine in q̈; one linearised pass)."""
+        zero = jnp.zeros_like(q)
+        return jax.jvp(lambda a: self.inverse_dynamics(q, zero, a), (zero,), (x,))[1]
+
+
+jax.tree_util.register_dataclass(
+    Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof", "tool_site", "dynamics", "tree"]
+)
+
+
+def perturb_robot(robot: Robot, *, mass=1.0, inertia=1.0, damping=1.0, coulomb=1.0) -> Robot:
+    """A copy of ``robot`` with scaled parameters (model error, Monte-Carlo studies).
+
+    mass, inertia: factors on each body's mass and principal inertias (scalars or one per
+    body, world body included); damping, coulomb: factors on V₁, V₂ (scalars or one per dof).
+    Traced values are fine: perturbed models batch with ``vmap`` without recompiling.
+    """
+    m = robot.model
+    model = m.replace(
+        body_mass=m.body_mass * jnp.asarray(mass),
+        body_inertia=m.body_inertia * jnp.reshape(jnp.asarray(inertia), (-1, 1)),
+        dof_damping=m.dof_damping * jnp.asarray(damping),
+    )
+    return dataclasses.replace(robot, model=model, coulomb=robot.coulomb * jnp.asarray(coulomb))
+
+
+def _parse(src: str) -> mujoco.MjModel:
+    """MjModel from a built-in name, an XML string or an MJCF file (errors name ``robot``)."""
+    try:
+        if src in BUILTIN_MODELS:
+            return mujoco.MjModel.from_xml_path(str(model_path(src)))
+        if src.lstrip().startswith("<"):
+            return mujoco.MjModel.from_xml_string(src)
+        if not pathlib.Path(src).is_file():
+            raise ValueError(f"robot: no such MJCF file or built-in model: {src!r}")
+        return mujoco.MjModel.from_xml_path(src)
+    except ValueError as err:
+        if str(err).startswith("robot:"):
+            raise
+        raise ValueError(f"robot: the MJCF does not parse: {err}") from err
+
+
+def _prepare(m: mujoco.MjModel) -> mujoco.MjModel:
+    """Zero frictionloss (applied smoothly instead); disable contacts, constraints, Euler damping."""
+    m.dof_frictionloss[:] = 0.0
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+    return m
+
+
+def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "rnea") -> Robot:
+    """Load a fixed-base robot from an MJCF file, a built-in name ("rp") or an XML string.
+
+    Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
+    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε). ``dynamics``, the same
+    function three ways: ``"rnea"`` (:mod:`jaxscale._rnea`, the default: fastest to run),
+    ``"rnea_compact"`` (the same pass as array operations over the bodies: compiles several
+    times faster for arms of many bodies, runs slower batched) or ``"mjx"`` (``mjx.inverse``).
+    """
+    if dynamics not in DYNAMICS:
+        raise ValueError(f"dynamics: must be 'rnea', 'rnea_compact' or 'mjx', got {dynamics!r}")
+    m = _parse(str(mjcf))
+    ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    bad = [int(t) for t in m.jnt_type if int(t) not in ok_types]
+    if bad:
+        raise ValueError("robot: only hinge and slide joints are supported (fixed-base serial arms)")
+    if not eps > 0:
+        raise ValueError(f"eps: must be > 0, got {eps}")
+    coulomb = np.array(m.dof_frictionloss)
+    tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+    m = _prepare(m)
+    why = _rnea.unsupported(m)
+    if dynamics != "mjx" and why:
+        raise ValueError(f"robot: {why}, which dynamics={dynamics!r} does not model; use dynamics='mjx'")
+    tree = _rnea.tree_of(m)
+    model = mjx.put_model(m, impl="jax")
+    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree)
+
+
+def mj_model(robot_src: str | pathlib.Path) -> mujoco.MjModel:
+    """The C-API model matching :func:`load_robot` (frictionloss zeroed, same flags)."""
+    return _prepare(_parse(str(robot_src)))

@@ -1,0 +1,32 @@
+"""The online scaler (paper Fig. 2): bounds estimator → filter → path generator, one control
+period per :func:`scaler_step`; :func:`scale` scans it over a horizon."""
+
+from ._scaler import (
+    Sample,
+    Scaler,
+    ScalerState,
+    Torques,
+    Trajectory,
+    advance_clock,
+    compile_step,
+    scale,
+    scaler_init,
+    scaler_step,
+    tied_state,
+)
+from ._validate import check_scaler
+
+__all__ = [
+    "Sample",
+    "Scaler",
+    "ScalerState",
+    "Torques",
+    "Trajectory",
+    "advance_clock",
+    "check_scaler",
+    "compile_step",
+    "scale",
+    "scaler_init",
+    "scaler_step",
+    "tied_state",
+]

@@ -1,0 +1,122 @@
+"""Checks of a scaler's configuration at the Python boundary: errors name the offending argument.
+
+``check_scaler`` runs shape checks always (they hold for tracers too) and value checks
+(finite numbers, lo ≤ hi, dt > 0, no stop point f'(u) = 0, inside the robot's joint range)
+when the values are concrete, i.e. when it is called outside ``jit``. Under ``jit`` the value
+problems that remain are reported in the returned flags (``Sample.empty``, ``Sample.bad``,
+``Trajectory.any_empty``/``any_bad``) and the scaler follows its defined safe behaviour.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._util.checks import check_finite, concrete
+from ..bounds import Limit
+from ..path import path_derivatives
+
+_GRID = 257  # samples of the path for the stop-point and joint-range checks
+
+
+def _check_limit(name: str, lim: Limit | None, n: int, allow_inf: bool) -> None:
+    if lim is None:
+        return
+    if not isinstance(lim, Limit):
+        raise TypeError(f"{name}: expected a jaxscale.Limit (js.limit(lo, hi)), got {type(lim).__name__}")
+    for side in ("lo", "hi"):
+        shape = np.shape(getattr(lim, side))
+        if shape not in ((), (n,)):
+            what = "tool twist components" if name.startswith("tool_limits") else f"{n}-joint path"
+            raise ValueError(f"{name}.{side}: expected shape () or ({n},) for the {what}, got {shape}")
+    if concrete(lim):
+        lo, hi = np.asarray(lim.lo, float), np.asarray(lim.hi, float)
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+            raise ValueError(f"{name}: contains NaN")
+        if not allow_inf and not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise ValueError(f"{name}: contains inf")
+        if np.any(lo > hi):
+            raise ValueError(f"{name}: lower limit above upper limit (lo={lo}, hi={hi})")
+
+
+def check_scaler(scaler) -> None:
+    """Validate a :class:`~jaxscale.Scaler` (see the module docstring)."""
+    path = scaler.path
+    try:
+        q0 = jax.eval_shape(path, jnp.zeros(np.shape(path.u_end), float)) if not np.ndim(path.u_end) else None
+    except Exception as err:  # the path function itself fails
+        raise ValueError(f"path: evaluating f(u) failed: {err}") from err
+    batched = np.ndim(path.u_end) > 0
+    if q0 is not None:
+        if len(q0.shape) != 1:
+            raise ValueError(f"path: f(u) must be a vector of joint positions, got shape {q0.shape}")
+        n = q0.shape[0]
+        for field in ("qd", "qdd", "qddd", "tau", "taud"):
+            _check_limit(f"limits.{field}", getattr(scaler.limits, field), n, allow_inf=True)
+        if scaler.robot is not None and scaler.robot.n_dof != n:
+            raise ValueError(f"robot: the model has {scaler.robot.n_dof} joints but the path has {n}")
+        if scaler.robot is None and (scaler.limits.tau is not None or scaler.limits.taud is not None):
+            raise ValueError("robot: torque or torque-rate limits need a robot model (Scaler(robot=...))")
+    for field in ("du", "ddu", "dddu"):
+        _check_limit(f"path_limits.{field}", getattr(scaler.path_limits, field), 1, allow_inf=True)
+    if scaler.tool_limits is not None:
+        if path.tool is None:
+            raise ValueError("tool_limits: the path has no tool pose; build it with js.ik_path(...) "
+                             "or attach the forward kinematics with js.with_tool(path, robot)")
+        for field in ("v", "a", "j"):
+            _check_limit(f"tool_limits.{field}", getattr(scaler.tool_limits, field), 6, allow_inf=True)
+    if scaler.lookahead_points < 0:
+        raise ValueError(f"lookahead_points: must be >= 0, got {scaler.lookahead_points}")
+    curve = scaler.velocity_curve
+    if curve is not None:
+        if np.ndim(curve) < 1 or np.shape(curve)[-1] < 2:
+            raise ValueError(f"velocity_curve: expected at least 2 samples along its last axis, got shape "
+                             f"{np.shape(curve)}; build it with js.with_velocity_curve(scaler, n)")
+        k = scaler.curve_refine
+        if not isinstance(k, int) or k < 1 or (np.shape(curve)[-1] - 1) % k:
+            raise ValueError(f"curve_refine: expected an integer >= 1 that divides the {np.shape(curve)[-1] - 1} "
+                             f"intervals of velocity_curve, got {k!r}")
+        if scaler.lookahead_points == 0:
+            raise ValueError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0")
+        if concrete(curve) and not np.all(np.asarray(curve, float) >= 0):
+            raise ValueError("velocity_curve: R⁺ samples must be >= 0 (NaN or a negative value found)")
+    if not concrete((scaler.dt, scaler.psi, scaler.lookahead_horizon, scaler.lookahead_safety, path.u_end)):
+        return
+    dt = np.asarray(scaler.dt, float)
+    if not (np.all(np.isfinite(dt)) and np.all(dt > 0)):
+        raise ValueError(f"dt: the control period must be finite and > 0, got {dt}")
+    psi = np.asarray(scaler.psi, float)
+    if not (np.all(np.isfinite(psi)) and np.all(psi > 0) and np.all(psi <= 1)):
+        raise ValueError(f"psi: must be in (0, 1], got {psi}")
+    safety = np.asarray(scaler.lookahead_safety, float)
+    if not (np.all(safety > 0) and np.all(safety <= 1)):
+        raise ValueError(f"lookahead_safety: must be in (0, 1], got {safety}")
+    if not np.all(np.asarray(scaler.lookahead_horizon, float) > 0):
+        raise ValueError(f"lookahead_horizon: must be > 0, got {scaler.lookahead_horizon}")
+    u_end = np.asarray(path.u_end, float)
+    if not (np.all(np.isfinite(u_end)) and np.all(u_end > 0)):
+        raise ValueError(f"path: u_end must be finite and > 0, got {u_end}")
+    if batched or not concrete(path.params):
+        return
+    check_finite("path", path.params)
+    with jax.ensure_compile_time_eval():  # concrete values, even when called inside a jit trace
+        u = jnp.linspace(0.0, float(u_end), _GRID)
+        d = jax.vmap(lambda x: path_derivatives(path, x))(u)
+    f, f1 = np.asarray(d.f), np.asarray(d.f1)
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(f1))):
+        raise ValueError("path: f(u) or f'(u) is NaN or inf somewhere on [0, u_end]")
+    speed = np.max(np.abs(f1), axis=1)
+    scale = max(float(np.max(speed)), 1e-300)
+    stop = np.flatnonzero(speed <= 1e-9 * scale)
+    if stop.size:
+        raise ValueError(f"path: f'(u) = 0 at u = {float(u[stop[0]]):.6g} (a stop point: the scaling of "
+                         "u cannot bound the joint motion there); split the path at that point")
+    if scaler.robot is not None:
+        with jax.ensure_compile_time_eval():
+            lo, hi = (np.asarray(x) for x in scaler.robot.joint_range())
+        out = (f < lo - 1e-9) | (f > hi + 1e-9)
+        if np.any(out):
+            k, j = np.argwhere(out)[0]
+            raise ValueError(f"path: leaves the joint range of joint {j} at u = {float(u[k]):.6g} "
+                             f"(q = {f[k, j]:.6g}, range [{lo[j]:.6g}, {hi[j]:.6g}])")

@@ -1,0 +1,4 @@
+"""Test support shared by the tests and the benchmarks (imported on its own, not by
+``import jaxscale``): the randomised property suite's cases and their re-checks outside
+jaxscale (:mod:`jaxscale.testing.cases`), and the comparison with TOPP-RA
+(:mod:`jaxscale.testing.peers`, needs the ``peers`` extra)."""

@@ -1,0 +1,134 @@
+"""Bounds estimator: rows → intervals, against brute force on a grid."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxscale as js
+from jaxscale import bounds as _bounds
+
+
+def _brute(c, d, lo, hi, grid):
+    ok = np.ones_like(grid, bool)
+    for ci, di, li, hi_ in zip(c, d, lo, hi):
+        ok &= (li <= ci * grid + di + 1e-12) & (ci * grid + di <= hi_ + 1e-12)
+    return ok
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_intersection_matches_grid(seed):
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 6))
+    c = rng.normal(size=m) * rng.choice([1.0, 0.0], size=m, p=[0.8, 0.2])
+    d = rng.normal(size=m)
+    lo = d + c * rng.uniform(-3, 0, m) - np.abs(rng.normal(size=m)) * rng.choice([1.0, 0.0], size=m, p=[0.7, 0.3])
+    hi = lo + rng.uniform(0, 3, m)
+    rows = _bounds.Rows(js.Kind.VELOCITY, *(jnp.asarray(x) for x in (c, d, lo, hi)))
+    iv = _bounds.intersect([rows])
+    grid = np.linspace(-1e3, 1e3, 400001)
+    ok = _brute(c, d, lo, hi, grid)
+    if bool(iv.empty):
+        assert not ok.any() or ok.sum() <= 1  # empty (or a single touching point)
+    else:
+        assert ok.any()
+        inside = (grid >= float(iv.lo)) & (grid <= float(iv.hi))
+        assert np.all(ok[inside])
+        margin = 2 * (grid[1] - grid[0])
+        outside = (grid < float(iv.lo) - margin) | (grid > float(iv.hi) + margin)
+        assert not np.any(ok & outside)
+
+
+def test_zero_coefficient_rows():
+    lo, hi, empty = _bounds.row_interval(jnp.asarray(0.0), jnp.asarray(0.5), jnp.asarray(0.0), jnp.asarray(1.0))
+    assert not bool(empty) and float(lo) <= -1e9 and float(hi) >= 1e9
+    _, _, empty = _bounds.row_interval(jnp.asarray(0.0), jnp.asarray(2.0), jnp.asarray(0.0), jnp.asarray(1.0))
+    assert bool(empty)
+    iv = _bounds.intersect([_bounds.Rows(js.Kind.ACCELERATION, jnp.asarray([0.0, 1.0]), jnp.asarray([2.0, 0.0]),
+                                         jnp.asarray([0.0, -1.0]), jnp.asarray([1.0, 1.0]))])
+    assert bool(iv.empty)  # the c = 0 row is violated whatever x is
+    assert np.isfinite(float(iv.lo)) and np.isfinite(float(iv.hi))
+
+
+def test_crossed_interval_flagged_and_binding_reported():
+    f1 = jnp.asarray([1.0, -2.0])
+    vel = [_bounds.Rows(js.Kind.PATH, jnp.ones(1), jnp.zeros(1), jnp.zeros(1), jnp.full(1, 10.0)),
+           _bounds.Rows(js.Kind.VELOCITY, f1, jnp.zeros(2), jnp.asarray([-1.0, -1.0]), jnp.asarray([2.0, 3.0]))]
+    iv = _bounds.intersect(vel)
+    # joint 0: x ∈ [-1, 2]; joint 1: -2x ∈ [-1, 3] → x ∈ [-1.5, 0.5]; path: [0, 10]
+    assert float(iv.lo) == pytest.approx(0.0) and float(iv.hi) == pytest.approx(0.5)
+    assert int(iv.kind_lo) == js.Kind.PATH and int(iv.joint_lo) == -1
+    assert int(iv.kind_hi) == js.Kind.VELOCITY and int(iv.joint_hi) == 1
+    crossed = [_bounds.Rows(js.Kind.JERK, jnp.asarray([1.0, 1.0]), jnp.zeros(2), jnp.asarray([2.0, -5.0]),
+                            jnp.asarray([3.0, 1.0]))]
+    assert bool(_bounds.intersect(crossed).empty)
+
+
+def test_kinematic_rows_are_the_chain_rule():
+    rng = np.random.default_rng(3)
+    f1, f2, f3 = (jnp.asarray(rng.normal(size=3)) for _ in range(3))
+    du, ddu = jnp.asarray(0.7), jnp.asarray(-0.3)
+    lim = js.JointLimits(qd=js.limit(-np.ones(3), np.ones(3)), qdd=js.limit(-2 * np.ones(3), 3 * np.ones(3)),
+                         qddd=js.limit(-20 * np.ones(3), 10 * np.ones(3)))
+    rep = _bounds.report_of(*_bounds.kinematic_rows(f1, f2, f3, du, ddu, lim, js.PathLimits()))
+    b = rep.bounds
+    for x, lo_, hi_, qlo, qhi, dterm in (
+        (np.linspace(-50, 50, 200001), b.du_min, b.du_max, -1, 1, 0 * f1),
+        (np.linspace(-50, 50, 200001), b.ddu_min, b.ddu_max, -2, 3, f2 * du**2),
+        (np.linspace(-500, 500, 200001), b.dddu_min, b.dddu_max, -20, 10, f3 * du**3 + 3 * f2 * du * ddu),
+    ):
+        q = np.asarray(f1)[:, None] * x[None] + np.asarray(dterm)[:, None]
+        ok = np.all((q >= qlo - 1e-12) & (q <= qhi + 1e-12), axis=0)
+        if lo_ is b.du_min:
+            ok &= x >= 0  # no backward motion (R⁻ = 0)
+        sel = x[ok]
+        step = x[1] - x[0]
+        assert float(lo_) == pytest.approx(sel.min(), abs=2 * step)
+        assert float(hi_) == pytest.approx(sel.max(), abs=2 * step)
+
+
+def test_limit_validation_names_the_argument():
+    with pytest.raises(ValueError, match="lower limit above upper"):
+        js.limit([1.0], [0.0])
+    with pytest.raises(ValueError, match="NaN"):
+        js.limit([np.nan], [0.0])
+
+
+def _reference_intersection(groups):
+    """max/argmax over the concatenated rows in numpy (first row wins a tie, NaN wins)."""
+    lo_cols, hi_cols, kinds, joints = [], [], [], []
+    for g in groups:
+        c, d = np.asarray(g.c, float), np.asarray(g.d, float)
+        lo, hi = np.broadcast_to(g.lo, c.shape), np.broadcast_to(g.hi, c.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = (lo - d) / c, (hi - d) / c
+        lo_cols.append(np.where(c > 0, a, np.where(c < 0, b, -_bounds.BIG)))
+        hi_cols.append(np.where(c > 0, b, np.where(c < 0, a, _bounds.BIG)))
+        kinds += [int(g.kind)] * c.shape[-1]
+        joints += [-1] * c.shape[-1] if g.kind == _bounds.Kind.PATH else list(range(c.shape[-1]))
+    x_lo, x_hi = np.concatenate(lo_cols, -1), np.concatenate(hi_cols, -1)
+
+    def arg(x, pick):
+        nan = np.isnan(x)
+        return np.where(nan.any(-1), np.argmax(nan, -1), pick(np.where(nan, 0.0, x), -1))
+
+    i_lo, i_hi = arg(x_lo, np.argmax), arg(x_hi, np.argmin)
+    return np.max(x_lo, -1), np.min(x_hi, -1), np.asarray(kinds)[i_lo], np.asarray(joints)[i_lo], \
+        np.asarray(kinds)[i_hi], np.asarray(joints)[i_hi]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_intersection_and_binding_rows_match_max_argmax_with_ties_and_nan(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(40):
+        groups = []
+        for kind, m in ((_bounds.Kind.PATH, 1), (_bounds.Kind.VELOCITY, 3), (_bounds.Kind.TORQUE, 3)):
+            c = np.round(rng.normal(size=(5, m)) * (rng.uniform(size=(5, m)) > 0.2))  # zeros and ties
+            d = np.round(rng.normal(size=(5, m)), 1)
+            if trial % 4 == 0:
+                d[rng.uniform(size=d.shape) < 0.15] = np.nan
+            lo, hi = -np.round(rng.uniform(0.1, 2, m), 1), np.round(rng.uniform(0.1, 2, m), 1)
+            groups.append(_bounds.Rows(kind, jnp.asarray(c), jnp.asarray(d), jnp.asarray(lo), jnp.asarray(hi)))
+        got = _bounds.intersect(groups)
+        want = _reference_intersection(groups)
+        for x, y in zip((got.lo, got.hi, got.kind_lo, got.joint_lo, got.kind_hi, got.joint_hi), want, strict=True):
+            np.testing.assert_array_equal(np.asarray(x), y)

@@ -1,0 +1,104 @@
+"""The command line: ``jaxscale scale`` and ``jaxscale model``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxscale import cli
+from jaxscale.cli import _problem
+
+GOOD = {
+    "path": {"kind": "spline", "waypoints": [[0.1, 0.2], [0.3, 0.1], [0.6, 0.4]]},
+    "time_law": {"kind": "constant_speed", "speed": 0.5},
+    "limits": {"qd": [[-1, -1], [1, 1]], "qdd": [[-4, -4], [4, 4]], "qddd": [[-40, -40], [40, 40]]},
+    "dt": 0.001,
+    "duration": 4.0,
+}
+
+
+def _write(tmp_path, problem):
+    p = tmp_path / "problem.json"
+    p.write_text(json.dumps(problem))
+    return p
+
+
+def test_scale_writes_npz_with_the_documented_arrays(tmp_path):
+    out = tmp_path / "out.npz"
+    assert cli.main(["scale", str(_write(tmp_path, GOOD)), "-o", str(out)]) == 0
+    z = np.load(out)
+    for k in ("t", "u", "du", "ddu", "dddu", "q", "dq", "ddq", "dddq",
+              "du_min", "du_max", "ddu_min", "ddu_max", "dddu_min", "dddu_max"):
+        assert k in z.files
+    # stopped when u reached the end: the filter tracks the look-ahead's falling R⁺ with a
+    # one-period lag, so u may pass u_end by a fraction of u̇·T (measured: 7e-8)
+    assert z["u"][-1] == pytest.approx(1.0, abs=1e-6)
+    assert np.max(np.abs(z["dq"])) <= 1.0 + 1e-9
+    np.testing.assert_allclose(np.diff(z["t"]), 0.001)
+    assert not np.any(z["empty"])
+
+
+def test_strict_fails_an_unfinished_or_infeasible_run_and_still_writes(tmp_path, capsys):
+    out = tmp_path / "out.npz"
+    slow = {**GOOD, "time_law": {"kind": "constant_speed", "speed": 0.2}}  # u = 0.8 after 4 s
+    assert cli.main(["scale", str(_write(tmp_path, slow)), "-o", str(out)]) == 0
+    assert "'reached_end': False" in capsys.readouterr().out
+    assert cli.main(["scale", str(_write(tmp_path, slow)), "-o", str(out), "--strict"]) == 1
+    assert "--strict: the path end was not reached" in capsys.readouterr().err and out.exists()
+    # joint 1 must always move forward (q̇₁ ≥ 0.05) but the path turns it back: R⁻ > R⁺
+    forward = {**GOOD, "limits": {**GOOD["limits"], "qd": [[-1, 0.05], [1, 1]]}}
+    assert cli.main(["scale", str(_write(tmp_path, forward)), "-o", str(out), "--strict"]) == 1
+    err = capsys.readouterr().err
+    assert "velocity interval empty" in err and "samples with an empty bound interval" in err, err
+    assert cli.main(["scale", str(_write(tmp_path, GOOD)), "-o", str(out), "--strict"]) == 0
+
+
+def test_problem_builds_the_velocity_curve_with_the_lookahead():
+    # default: the look-ahead (16 points) with the 512-point curve, 8 samples per cell
+    scaler = _problem.build(GOOD)[0]
+    assert scaler.lookahead_points == 16
+    assert scaler.velocity_curve.shape == (511 * 8 + 1,) and scaler.curve_refine == 8
+    assert _problem.build({**GOOD, "velocity_curve": 33})[0].velocity_curve.shape == (32 * 8 + 1,)
+    assert _problem.build({**GOOD, "velocity_curve": 0})[0].velocity_curve is None
+    assert _problem.build({**GOOD, "lookahead_points": 0})[0].velocity_curve is None
+
+
+def test_problem_dynamics_key_picks_the_robot_dynamics():
+    # the three implementations agree with each other and with MuJoCo (tests/test_rnea.py)
+    assert _problem.build({**GOOD, "robot": "rp", "lookahead_points": 0})[0].robot.dynamics == "rnea"
+    for dyn in ("rnea", "rnea_compact", "mjx"):
+        robot = _problem.build({**GOOD, "robot": "rp", "dynamics": dyn, "lookahead_points": 0})[0].robot
+        assert robot.dynamics == dyn
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"robot": "no_such_robot"}, "robot"),
+    ({"limits": {"qd": [[-1, -1, -1], [1, 1, 1]]}}, "limits.qd"),
+    ({"limits": {"qdd": [[1, 1], [-1, -1]]}}, "limits.qdd"),
+    ({"limits": {"qddd": [[float("nan"), -1], [1, 1]]}}, "limits.qddd"),
+    ({"dt": -1.0}, "dt"),
+    ({"colour": "red"}, "colour"),
+    ({"time_law": {"kind": "constant_speed", "speed": -2}}, "speed"),
+    ({"path": {"kind": "circle"}}, "path.kind"),
+    ({"limits": {"tau": [[-1, -1], [1, 1]]}}, "need a robot"),
+    ({"robot": "rp", "dynamics": "featherstone"}, "dynamics"),
+    ({"dynamics": "mjx"}, "dynamics"),
+    ({"velocity_curve": 1}, "velocity_curve"),
+    ({"velocity_curve": -3}, "velocity_curve"),
+    ({"velocity_curve": 2.5}, "velocity_curve"),
+    ({"velocity_curve": True}, "velocity_curve"),
+    ({"velocity_curve": 64, "lookahead_points": 0}, "velocity_curve"),
+])
+def test_bad_problem_names_the_key_and_writes_nothing(tmp_path, capsys, change, key):
+    out = tmp_path / "out.npz"
+    problem = {**GOOD, **change}
+    assert cli.main(["scale", str(_write(tmp_path, problem)), "-o", str(out)]) == 2
+    assert key in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_model_prints_the_builtin_path(capsys):
+    assert cli.main(["model", "rp"]) == 0
+    path = capsys.readouterr().out.strip()
+    assert path.endswith("rp.xml")
+    assert cli.main(["model", "nope"]) == 2
