@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
-from jaxscale.bounds import _at_speed, _feasibility, _torque  # noqa: E402
+from jaxscale.bounds import _at_speed, _feasibility, _sources  # noqa: E402
 from jaxscale.filter import _filter  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
@@ -71,11 +71,11 @@ def main() -> None:
             ref = js.reference_at(js.constant_speed(2.0), 0.3, path.u_end)
             parts = {
                 "path derivatives f, f', f'', f'''": (deriv, (u,)),
-                "torque + torque-rate rows": (lambda u, du, ddu: _torque.levels(sc0, deriv(u), du, ddu, None),
+                "torque + torque-rate rows": (lambda u, du, ddu: _sources.levels(sc0, deriv(u), du, ddu, None),
                                               (u, du, ddu)),
-                "speed terms (with u-derivatives)": (lambda u: _torque.speed_terms_of(sc0, deriv(u)), (u,)),
+                "speed terms (with u-derivatives)": (lambda u: _sources.speed_terms_of(sc0, deriv(u)), (u,)),
                 "acceleration interval at one speed": (
-                    lambda u, v: _at_speed.acc_interval(sc0, deriv(u), v, _torque.speed_terms_of(sc0, deriv(u))),
+                    lambda u, v: _at_speed.acc_interval(sc0, deriv(u), v, _sources.speed_terms_of(sc0, deriv(u))),
                     (u, du)),
                 "feasibility bound R̃⁺ (40 bisections)": (
                     lambda u, v: _feasibility.feasible_speed(sc0, deriv(u), v), (u, du)),

@@ -2,19 +2,25 @@
 
 Every limit is a group of :class:`Rows` ``lo ≤ c·x + d ≤ hi`` on the scalar of its level;
 the bounds are the intersection of each level's rows, with the binding row reported
-(:class:`Binding`). The constraint sources (one module each): the path's own limits, the
-joints' velocity, acceleration and jerk (``_kinematic``), the tool frame (``_kinematic``),
-torque and torque rate (``_torque``). The estimator (``_estimator``) is a chain of stages,
-each ``report = stage(...)``: the rows at the current and the predicted state
-(``_predictive``), jerk authority (``_authority``), the feasibility bound
-(``_feasibility``) and the velocity look-ahead (``_lookahead``, with ``_braking`` and the
-velocity curve of ``_curve``).
+(:class:`Binding`). The rows come from the constraint sources (:class:`Source`, one module
+each): the path's own limits (``_path_limits``), the joints' velocity, acceleration and jerk
+(``_joint``), the tool frame (``_tool``), torque (``_torque``) and torque rate
+(``_torque_rate``), and the opt-in joint power (``_joint_power``); :func:`sources` lists a
+configuration's. The estimator
+(:func:`estimate_bounds`, ``_estimator``) is a chain of stages: the rows at the current and
+the predicted state (``_predictive``), then jerk authority (``_authority``), the feasibility
+bound (``_feasibility``) and the velocity look-ahead (``_lookahead``, with ``_braking`` and
+the velocity curve of ``_curve``); ``_at_speed`` holds the rows at a speed v in closed form
+that the last three read.
 """
 
 from ._curve import with_velocity_curve
 from ._estimator import Estimate, estimate_bounds
-from ._kinematic import kinematic_rows, tool_rows
+from ._joint import JointSource, kinematic_rows
+from ._joint_power import JointPowerSource
+from ._levels import At, Levels
 from ._limits import BIG, JointLimits, Limit, PathLimits, ToolLimits, limit
+from ._path_limits import PathSource
 from ._rows import (
     Binding,
     Bounds,
@@ -27,22 +33,34 @@ from ._rows import (
     resolve_crossed,
     row_interval,
 )
-from ._torque import SpeedTerms, TorqueTerms, rate_at_speed, speed_terms, torque_at_speed, torque_terms
+from ._sources import Source, sources
+from ._tool import ToolSource, tool_rows
+from ._torque import SpeedTerms, TorqueSource, TorqueTerms, rate_at_speed, speed_terms, torque_at_speed, torque_terms
+from ._torque_rate import TorqueRateSource
 
 __all__ = [
     "BIG",
+    "At",
     "Binding",
     "Bounds",
     "BoundsReport",
     "Estimate",
     "Interval",
     "JointLimits",
+    "JointPowerSource",
+    "JointSource",
     "Kind",
+    "Levels",
     "Limit",
     "PathLimits",
+    "PathSource",
     "Rows",
+    "Source",
     "SpeedTerms",
     "ToolLimits",
+    "ToolSource",
+    "TorqueRateSource",
+    "TorqueSource",
     "TorqueTerms",
     "estimate_bounds",
     "intersect",
@@ -52,6 +70,7 @@ __all__ = [
     "report_of",
     "resolve_crossed",
     "row_interval",
+    "sources",
     "speed_terms",
     "tool_rows",
     "torque_at_speed",

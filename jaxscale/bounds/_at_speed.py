@@ -7,37 +7,18 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from ._config import Config
-from ._kinematic import kinematic_levels
+from ._levels import At
 from ._limits import BIG
-from ._rows import Kind, Rows, intersect
-from ._torque import rate_at_speed, torque_rows
+from ._rows import Rows, intersect
+from ._sources import gather, jerk_rows_at_speed, model_terms, sources
 
 
 def jerk_rows_at(scaler: Config, d, v, st):
     """Jerk-level rows at speed v as affine functions of ü, in closed form: (rows with their
-    offset at ü = 0, the offsets' slopes β). Path rows lo ≤ u⃛ ≤ hi (β = 0), joint jerk
-    f'·u⃛ + 3f''v·ü + f'''v³, tool jerk (the same with f' → g1), and (model-based, ``st``
-    with rate terms) torque rate
-    a1·u⃛ + β(v)·ü + γ(v) (:func:`~jaxscale.bounds.rate_at_speed`)."""
-    lim, pl = scaler.limits, scaler.path_limits
-    v_ = v[..., None]
-    one = jnp.ones_like(v_)
-    rows = [Rows(Kind.PATH, one, 0.0 * one, jnp.asarray(pl.dddu.lo)[..., None],
-                         jnp.asarray(pl.dddu.hi)[..., None])]
-    betas = [0.0 * one]
-    if lim.qddd is not None:
-        rows.append(Rows(Kind.JERK, d.f1, d.f3 * v_**3, lim.qddd.lo, lim.qddd.hi))
-        betas.append(3.0 * d.f2 * v_)
-    tl = scaler.tool_limits
-    if tl is not None and tl.j is not None:
-        t = d.tool
-        rows.append(Rows(Kind.TOOL, t.g1, t.g3 * v_**3, tl.j.lo, tl.j.hi))
-        betas.append(3.0 * t.g2 * v_)
-    if st is not None and st.da1 is not None and lim.taud is not None:
-        beta, gamma = rate_at_speed(scaler.robot, st, d, v)
-        rows.append(Rows(Kind.TORQUE_RATE, st.a1, gamma, lim.taud.lo, lim.taud.hi))
-        betas.append(beta)
-    return rows, betas
+    offset at ü = 0, the offsets' slopes β), every source's (path rows lo ≤ u⃛ ≤ hi with
+    β = 0 first; joint jerk f'·u⃛ + 3f''v·ü + f'''v³; tool jerk, the same with f' → g1; and,
+    model-based with ``st`` holding rate terms, torque rate a1·u⃛ + β(v)·ü + γ(v) last)."""
+    return jerk_rows_at_speed(sources(scaler), d, v, st)
 
 
 def margin_rows(rows, betas, gammas, k):
@@ -65,5 +46,6 @@ def authority_rows(scaler: Config, d, v, st):
 def acc_interval(scaler: Config, d, v, st):
     """Acceleration interval along the path at speed v (model-based), for the feasibility test:
     joint acceleration, path and torque rows, and the jerk-margin rows."""
-    _, _, acc, _ = kinematic_levels(scaler, d, v, jnp.zeros_like(v))
-    return intersect(acc + torque_rows(scaler, d, v, st) + authority_rows(scaler, d, v, st))
+    zero = jnp.zeros_like(v)
+    rows = gather(sources(scaler), At(d, v, zero, model_terms(scaler, d, v, zero, st, rate=False))).acc
+    return intersect(rows + authority_rows(scaler, d, v, st))

@@ -9,12 +9,13 @@ import jax.numpy as jnp
 from ._at_speed import acc_interval, jerk_rows_at, margin_rows
 from ._config import Config
 from ._limits import Limit
+from ._point import Point, rows_now
 from ._rows import BoundsReport, Kind, intersect, tag
 
 ANTICIPATION_MAX = 0.5  # s: the longest ramp-down the anticipated margin rows look at
 
 
-def jerk_authority(scaler: Config, levels_k, du, ddu, discrete, jerk, report, d_p, st_p):
+def jerk_authority(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     """Acceleration bounds that keep jerk authority of both signs (thesis ch. 2 thresholds).
 
     Each jerk-level row reads lo ≤ c·u⃛ + β·ü + γ ≤ hi: its offset is affine in ü (kinematic
@@ -28,17 +29,19 @@ def jerk_authority(scaler: Config, levels_k, du, ddu, discrete, jerk, report, d_
     The same rows at speed v, in closed form (:func:`authority_rows`), enter the
     feasibility bound R̃⁺, so that the speed is lowered before they close.
     """
+    du, ddu, d_p, st_p = pt.du, pt.ddu, pt.d_p, pt.st_p
+
     def jerk_d(a):
-        _, _, rows, _ = levels_k(a)
+        _, _, rows, _ = rows_now(scaler, pt, a)
         return [r.d for r in rows]
 
-    # In controller mode the discrete torque-rate row, (a1·ü + a2 − τ_{k−1})/T, is left out:
-    # its β = a1/T would turn the margin into a rate limiter on ü tied to the measured torque
-    # (measured: it made the closed loop's gain sensitivities 20× off their differences).
-    n_cont = len(jerk) - (1 if discrete else 0)
+    # The rows at t_k (``pt.now``) hold no discrete torque-rate row, (a1·ü + a2 − τ_{k−1})/T
+    # in controller mode: its β = a1/T would turn the margin into a rate limiter on ü tied to
+    # the measured torque (measured: it made the closed loop's gain sensitivities 20× off
+    # their differences).
     _, betas = jax.jvp(jerk_d, (ddu,), (jnp.ones_like(ddu),))
     k = jnp.maximum(scaler.jerk_margin, 0.0)
-    rows, betas = jerk[:n_cont], betas[:n_cont]
+    rows = pt.now.jerk
     gammas = [r.d - beta * ddu[..., None] for r, beta in zip(rows, betas, strict=True)]
     margin = margin_rows(rows, betas, gammas, k)
     b = report.bounds
@@ -73,8 +76,8 @@ def jerk_authority(scaler: Config, levels_k, du, ddu, discrete, jerk, report, d_
     on = scaler.jerk_margin >= 0
     lo_new = jnp.where(on & (lo > b.ddu_min), lo, b.ddu_min)
     hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
-    binding = tag(report.binding, 2, lo_new != b.ddu_min, k_lo, j_lo)
-    binding = tag(binding, 3, hi_new != b.ddu_max, k_hi, j_hi)
+    binding = tag(report.binding, "ddu_min", lo_new != b.ddu_min, k_lo, j_lo)
+    binding = tag(binding, "ddu_max", hi_new != b.ddu_max, k_hi, j_hi)
     empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
     return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new), binding=binding, empty=empty)
 
@@ -92,22 +95,17 @@ def plan_ramp_jerk(scaler: Config, report: BoundsReport, ddu, rows, gammas, d_p,
     (a max of affine lower ends, a min of upper ones) and its smallest authority over the
     ramp ü → 0 lies at one of its ends: now, or at ü = 0 — taken at the current state
     (offsets γ at ü = 0), at the predicted one (speed v_p, closed form) and at the speed the
-    ramp ends with (v_p + ü·h/2, h = |ü|/J with the jerk J now). Measured on
-    random RP splines: a joint-jerk row's U⁻ shrank from −26 to −18 while ü fell from 1.1 to
-    0.2; the velocity guard, planning with U⁻ now, ran q̇ 0.9 % over its limit. The ramp
-    jerk keeps at least a tenth of the jerk bound, so that a closing row slows the ramp
-    but does not stall it. The speed changes during the ramp, and the least authority can
-    then lie inside it (seed-7 case 83, docs/design.md). Reading the rows along the ramp
-    fixed that case but was reverted: it moved the float32 test trajectory to where the
-    float32 gradient is 12 % off its differences (docs/design.md).
+    ramp ends with (v_p + ü·h/2, h = |ü|/J with the jerk J now). The ramp jerk keeps at
+    least a tenth of the jerk bound, so that a closing row slows the ramp but does not
+    stall it. The speed changes during the ramp, so the least authority can lie inside it;
+    the look-ahead's ramp plan reads the rows there (:func:`~jaxscale.bounds._lookahead.ramp_plan`).
     """
     b = report.bounds
     now = intersect([r._replace(d=g) for r, g in zip(rows, gammas, strict=True)])
     ahead, _ = jerk_rows_at(scaler, d_p, jnp.maximum(v_p, 0.0), st_p)
     pred = intersect(ahead)
     # ... and at the speed the ramp ends with, ü·|ü|/(2J) on from v_p with the jerk J now
-    # (seed-13 case 41927: a torque-rate row's U⁻ fell from −70 to −34 while ü fell from 3 to 0
-    # and u̇ rose from 0.51 to 0.65; planned with U⁻ now, u̇ overshot R⁺ by 4 %)
+    # (a torque-rate row's authority can shrink as u̇ rises over the ramp)
     v_end = jnp.maximum(v_p + 0.5 * ddu * ramp_duration(ddu, b.dddu_min, b.dddu_max), 0.0)
     at_end, _ = jerk_rows_at(scaler, d_p, v_end, st_p)
     end = intersect(at_end)

@@ -12,7 +12,7 @@ from jax import lax
 from ..path import path_derivatives
 from ._config import Config
 from ._feasibility import velocity_bound
-from ._torque import speed_terms_of
+from ._sources import speed_terms_of
 
 
 def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config:
@@ -21,15 +21,12 @@ def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config
 
     The look-ahead's preview points lie at u + u̇·τ·(i/N)²: a dip of R⁺ narrower than their
     spacing is seen only when it is near, too late to brake for, and is found and lost
-    again as the points slide (measured on a random RP spline: a feasibility dip 0.008
-    wide in u, R⁺ 0.56 → 0.34, made the look-ahead's R⁺ jump between 0.34 and 0.50 from
-    one step to the next; the motion ran into it at 0.46 and τ̇ went 12 % over). With the
+    again as the points slide. With the
     curve, every cell within the horizon is a braking target too, its value the least R⁺
     sampled on the part of it ahead. Dips narrower than a cell exist: where a joint
-    reverses (f'ⱼ = 0), its acceleration row no longer depends on ü and bounds f''ⱼu̇² alone;
-    in seed-18 case 53738 of the property suite, that and a torque-rate margin row just
-    before a spline knot made R⁺ 0.608 over 0.001 of u, between two grid points 0.002
-    apart where it was 0.642, and q̈ went 0.14 % of its range over. ``refine`` samples per
+    reverses (f'ⱼ = 0), its acceleration row no longer depends on ü and bounds f''ⱼu̇² alone,
+    and with a torque-rate margin row before a spline knot R⁺ can dip over 0.001 of u
+    (a recorded case of ``tests/data/property_cases_rp.json``). ``refine`` samples per
     cell find such dips without adding braking targets. Jittable and differentiable;
     compute it again (inside the traced function) when the limits, ψ or the model change.
     Cost: (n − 1)·refine + 1 feasibility searches once; per step, a minimum over each

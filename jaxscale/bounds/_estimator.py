@@ -1,4 +1,5 @@
-"""The bounds estimator (paper Fig. 2): limits → bounds R±, S±, U± on u̇, ü, u⃛ at one state."""
+"""The bounds estimator (paper Fig. 2): limits → bounds R±, S±, U± on u̇, ü, u⃛ at one state,
+a chain of stages each ``report = stage(config, point, report)``."""
 
 from __future__ import annotations
 
@@ -7,15 +8,17 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..path import PathDerivatives, path_derivatives
+from ..path import PathDerivatives
 from ._authority import jerk_authority
 from ._config import Config
-from ._feasibility import feasible_speed
-from ._kinematic import kinematic_levels
+from ._feasibility import feasibility
+from ._levels import At
 from ._lookahead import lookahead
+from ._point import Point, point
 from ._predictive import crossed_rows, end_rows
-from ._rows import BoundsReport, Kind, Rows, lower_du_max, report_of
-from ._torque import TorqueTerms, levels, model_levels, speed_terms_of, speed_terms_pair, torque_rows
+from ._rows import BoundsReport, Kind, Rows, report_of
+from ._sources import gather, levels, model_terms, sources
+from ._torque import TorqueTerms
 
 
 class Estimate(NamedTuple):
@@ -26,44 +29,50 @@ class Estimate(NamedTuple):
     torques: TorqueTerms | None  # τ = a1·ü + a2, τ̇ = a1·u⃛ + b2 at the current state (None: no torque rows)
 
 
-def estimate_bounds(scaler: Config, u, du, ddu, measurement=None, watch=None):
-    """Bounds estimator at the state (u, u̇, ü): (BoundsReport, PathDerivatives, extras).
+def estimate_bounds(scaler: Config, u, du, ddu, measurement=None, watch=None) -> Estimate:
+    """Bounds estimator at the state (u, u̇, ü), paper (32)–(39) with the safety stages.
+
+    Args:
+      scaler: the configuration (:class:`~jaxscale.Scaler`): path, control period, limits,
+        ψ, robot and the options of each stage.
+      u, du, ddu: the filter's state at t_k.
+      measurement: controller mode (:class:`~jaxscale.dynamics.Measurement`); the torque
+        rows then describe the torque the controller commands at t_k for the set-point
+        u_{k+1} (:mod:`jaxscale.closedloop`). None: model-based.
+      watch: the look-ahead's watch point from the last step's report
+        (``BoundsReport.watch``; None: none).
+
+    Returns:
+      :class:`Estimate`: the report, the path derivatives at u and the torque terms at t_k.
+    """
+    pt = point(scaler, u, du, ddu, measurement, watch)
+    report = rows(scaler, pt)
+    report = jerk_authority(scaler, pt, report)
+    report = feasibility(scaler, pt, report)
+    if scaler.lookahead_points > 0:
+        report = lookahead(scaler, pt, report)
+    return Estimate(report, pt.d, pt.terms)
+
+
+def rows(scaler: Config, pt: Point, report: BoundsReport | None = None) -> BoundsReport:
+    """The bounds (37)–(39) of every source's rows, with their binding rows and empty flags.
 
     Velocity and acceleration rows are taken at the predicted next state when
-    ``scaler.predictive``; jerk rows at the current state, where the jerk is applied, and
-    (predictive) also at the end of the period (:func:`end_rows`).
-    In controller mode (``measurement`` given) the predicted rows keep the measurement:
-    they describe the torque the controller commands at t_k for the set-point u_{k+1}
-    (see :mod:`jaxscale._simulate`). ``watch``: the look-ahead's watch point from the
-    last step's report (``BoundsReport.watch``; None: none).
+    ``scaler.predictive`` (the state these bounds constrain), linearised in ü_{k+1}; jerk
+    rows at the current state, where the jerk is applied, and (predictive) also at the end
+    of the period (:func:`end_rows`) and at each end with the other's f''' (:func:`crossed_rows`).
+    Not predictive: all rows at the current state (the paper's choice). ``report`` is not
+    read (the first stage).
     """
-    discrete = (scaler.predictive and measurement is not None and measurement.tau_prev is not None
-                and scaler.robot is not None and scaler.limits.taud is not None)
-    d = path_derivatives(scaler.path, u)
-    d_vel = d  # path derivatives where the velocity and acceleration rows are taken
+    vel, acc, jerk = pt.now
     if scaler.predictive:
-        T = scaler.dt
-        d_vel = path_derivatives(scaler.path, u + T * du + T * T / 2.0 * ddu)
-        du_p = du + T * ddu
-    if measurement is None and scaler.predictive:
-        # model-based: the speed terms at t_k and t_{k+1} in one batched evaluation; every row
-        # at t_k (τ, τ̇ and their ü-slopes for the jerk margin) follows in closed form
-        st_k, st = speed_terms_pair(scaler, d, d_vel)
-    else:
-        st = st_k = speed_terms_of(scaler, d_vel)
-
-    def levels_k(a):  # the rows at t_k as functions of ü
-        if measurement is None:
-            return model_levels(scaler, d, du, a, st_k)
-        return levels(scaler, d, du, a, measurement, rate=not discrete)
-
-    vel, acc, jerk, extra = levels_k(ddu)
-    if scaler.predictive:
+        T, d_vel, du_p, ddu, st, measurement = scaler.dt, pt.d_p, pt.du_p, pt.ddu, pt.st_p, pt.measurement
 
         def pred_levels(v):
             if measurement is None:  # model-based: τ at speed v in closed form from the speed terms
-                _, vel_v, acc_v, _ = kinematic_levels(scaler, d_vel, v, ddu)
-                return vel_v, acc_v + torque_rows(scaler, d_vel, v, st), None
+                terms = model_terms(scaler, d_vel, v, ddu, st, rate=False)
+                lv = gather(sources(scaler), At(d_vel, v, ddu, terms))
+                return lv.vel, lv.acc, None
             vel_v, acc_v, _, pred_v = levels(scaler, d_vel, v, ddu, measurement, rate=False)
             return vel_v, acc_v, pred_v
 
@@ -74,28 +83,20 @@ def estimate_bounds(scaler: Config, u, du, ddu, measurement=None, watch=None):
         # first order even when the jerk is large (as with torque-only limits).
         def acc_d(v):
             _, acc_v, pred_v = pred_levels(v)
-            return [r.d for r in acc_v], (pred_v.a2 if discrete else None)
+            return [r.d for r in acc_v], (pred_v.a2 if pt.discrete else None)
 
         _, (dd, da2) = jax.jvp(acc_d, (du_p,), (jnp.ones_like(du_p),))
         h = 0.5 * T
         acc = [r._replace(c=r.c + h * g, d=r.d - h * g * ddu[..., None]) for r, g in zip(acc, dd, strict=True)]
-        if discrete:
+        if pt.discrete:
             # (τ_k − τ_{k−1})/T with τ_k = a1·(ü_k + T·u⃛) + a2(u̇_p + T²/2·u⃛), linear in u⃛
             taud = scaler.limits.taud
             c = pred.a1 + h * da2
             d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
             jerk = jerk + [Rows(Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]
-    jerk_end = []
-    if scaler.predictive:
         # model-based torque-rate row at t_{k+1}; in controller mode only the kinematic one
         st_end = st if measurement is None else None
-        jerk_end = end_rows(scaler, d_vel, du_p, ddu, st_end, T)
-        terms = (extra, st) if measurement is None else None
-        jerk_end = jerk_end + crossed_rows(scaler, d, d_vel, du, du_p, ddu, terms, T)
-    report = report_of(vel, acc, jerk + jerk_end)
-    report = jerk_authority(scaler, levels_k, du, ddu, discrete, jerk, report, d_vel, st)
-    v_feas = feasible_speed(scaler, d_vel, report.bounds.du_max, st=st)
-    report = lower_du_max(report, v_feas, Kind.FEASIBILITY)
-    if scaler.lookahead_points > 0:
-        report = lookahead(scaler, u, du, ddu, report, d_vel, st, watch)
-    return Estimate(report, d, extra)
+        jerk = jerk + end_rows(scaler, d_vel, du_p, ddu, st_end, T)
+        terms = (pt.terms, st) if measurement is None else None
+        jerk = jerk + crossed_rows(scaler, pt.d, d_vel, pt.du, du_p, ddu, terms, T)
+    return report_of(vel, acc, jerk)

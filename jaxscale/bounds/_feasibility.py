@@ -8,10 +8,11 @@ import jax.numpy as jnp
 from .._util.loops import rounds
 from ._at_speed import acc_interval
 from ._config import Config
-from ._kinematic import kinematic_levels
+from ._levels import At
 from ._limits import BIG
-from ._rows import intersect
-from ._torque import speed_terms_of
+from ._point import Point
+from ._rows import BoundsReport, Kind, intersect, lower_du_max
+from ._sources import gather, sources, speed_terms_of
 
 EXP_ROUNDS = 6  # of the feasibility search's rounds, those on the exponent (:func:`feasible_speed`)
 
@@ -61,9 +62,9 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
     # A near-stop point of the path (f' → 0 for every joint at one u): m grows like 1/|f'|
     # (the torque rows allow any ü when M f' → 0) while the torque-rate margin rows at speed
     # v allow ü only up to ~lim/((a1' + 2b)v), so the margin drives R̃⁺ to 0 at the point
-    # and u stalls there (seed-16 cases 49822, 27188 of the property suite: u̇ = 0 for the
-    # last 4.8 s, 4e-5 short of the point). The margin is then waived down to a creep speed,
-    # where the rows themselves still admit ü = 0 (a nonempty interval holding 0).
+    # and u would stall short of it. Invariant: R̃⁺ ≥ min(v_max, CREEP) wherever the rows
+    # themselves admit ü = 0 at that speed (a nonempty interval holding 0): the margin is
+    # waived down to the creep speed, never the rows.
     v_c = jnp.minimum(v_max, CREEP)
     iv_c = acc_interval(scaler, d, v_c, st)
     creep = (iv_c.lo <= 0.0) & (iv_c.hi >= 0.0) & ~iv_c.empty
@@ -74,5 +75,12 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
 def velocity_bound(scaler: Config, d, du, st):
     """R⁺ at path derivatives d: the velocity rows (kinematic, so the speed du only sets
     the shapes), lowered to the feasibility bound R̃⁺ (speed terms ``st``)."""
-    _, vel, _, _ = kinematic_levels(scaler, d, du, jnp.zeros_like(du))
+    vel = gather(sources(scaler), At(d, du, jnp.zeros_like(du))).vel
     return feasible_speed(scaler, d, intersect(vel).hi, st=st)
+
+
+def feasibility(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
+    """R⁺ lowered to the feasibility bound R̃⁺ at the predicted point (binding kind
+    FEASIBILITY): the stage of :func:`feasible_speed` in the estimator."""
+    v = feasible_speed(scaler, pt.d_p, report.bounds.du_max, st=pt.st_p)
+    return lower_du_max(report, v, Kind.FEASIBILITY)

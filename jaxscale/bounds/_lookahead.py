@@ -3,6 +3,8 @@ ahead, and S± anticipated along the path."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 from jax import lax
@@ -13,13 +15,58 @@ from ._braking import max_speed_to_brake
 from ._config import Config
 from ._curve import curve_targets
 from ._feasibility import velocity_bound
+from ._point import Point
 from ._rows import BoundsReport, Kind, Rows, intersect, lower_du_max, tag
-from ._torque import speed_terms_of
+from ._sources import speed_terms_of
+
+Array = jax.Array
 
 RAMP_POINTS = 4  # the look-ahead reads the ramp ü → 0 at 4 points: 3 inside it (velocity, S⁺, jerk), its end (jerk)
 
 
-def lookahead(scaler: Config, u, du, ddu, report: BoundsReport, d_now, st_now, watch=None) -> BoundsReport:
+class _State(NamedTuple):
+    """What every phase reads: the state (its u̇, ü without their gradient, see
+    :func:`lookahead`), u_{k+1}, the path end."""
+
+    u: Array
+    du: Array
+    ddu: Array
+    a_pos: Array  # max(ü, 0)
+    v0: Array  # max(u̇, 0)
+    u_next: Array  # u_{k+1}, where R⁺ applies and braking distances are measured from
+    u_end: Array
+    tiny: Array
+
+
+class Ramp(NamedTuple):
+    """The ramp ü → 0 that braking waits for, planned with the least jerk along it."""
+
+    t: Array  # duration t₀
+    s: Array  # distance s₀ = u̇t₀ + üt₀²/2
+    v_peak: Array  # the speed it ends with
+    w: Array  # the least velocity bound at the points inside it
+    u: Array  # the points inside it (and the watch point, last, where one is given)
+    s_hi: Array  # S⁺ there, at the peak speed of the first plan
+    empty: Array  # an empty interval there (the watch point: also where it is not live)
+    joint_hi: Array  # the binding joint of that S⁺
+
+
+class Preview(NamedTuple):
+    """The preview points and what does not depend on the speed braking passes them with."""
+
+    u: Array  # (N + 1,) u + s₀ + u̇·τ·(i/N)², at most u_end
+    delta: Array  # braking distance to each, from u_{k+1} + s₀
+    d: object  # PathDerivatives there, batched
+    st: object  # speed terms there, batched
+    w: Array  # the velocity bound there (0 at the path end)
+    peak_hi: Array  # S⁺ there at the ramp's peak speed, with its binding joint
+    peak_joint: Array
+    rows_now: list  # the jerk-level rows now (at u_{k+1}, speed u̇) as affine functions of ü
+    betas_now: list
+    targets: tuple | None  # the velocity curve's braking targets: (distance, value, authority index, active)
+
+
+def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
 
     The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·(i/N)²
@@ -52,44 +99,55 @@ def lookahead(scaler: Config, u, du, ddu, report: BoundsReport, d_now, st_now, w
     again with the ramp's points while it lies inside the ramp (see below); the report's
     ``watch`` is where it is tightest now.
     """
-    n = scaler.lookahead_points
-    b = report.bounds
     # The preview geometry (where the points lie, the ramp shift s₀) depends on the current
     # u̇, ü; that dependence is cut from the gradient: through the filter's velocity guard
     # (∂ü_{k+1}/∂R⁺ = 1/(5T)-like gains) it forms a tangent feedback loop that grows without
     # bound along a trajectory (measured: d mean(u)/dψ = −291 against +0.51 by differences
     # over 1200 steps) although the value itself is stable. Gradients in ψ, the limits and
     # the path still flow through the bounds at the preview points (a relaxation, see docs).
-    du, ddu = lax.stop_gradient(du), lax.stop_gradient(ddu)
-    u_end = jnp.asarray(scaler.path.u_end, u.dtype)
-    tiny = jnp.asarray(1e-6, u.dtype)
-    a_pos, v0 = jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0)
-
-    def ramp(jerk_lo):  # the ramp ü → 0: jerk (times the safety), duration, distance, peak speed
-        J = jnp.maximum(scaler.lookahead_safety * -jerk_lo, tiny)
-        t = a_pos / J
-        return J, t, v0 * t + 0.5 * a_pos * t * t, v0 + 0.5 * a_pos * t
-
-    J_now, t0, s0, v_peak = ramp(report.ramp_jerk.lo)
+    u = pt.u
+    du, ddu = lax.stop_gradient(pt.du), lax.stop_gradient(pt.ddu)
     # R⁺ bounds u̇_{k+1}, the speed at u_{k+1}: distances are measured from there (predictive)
     u_next = u + scaler.dt * du + 0.5 * scaler.dt**2 * ddu if scaler.predictive else u
+    s = _State(u, du, ddu, jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0), u_next,
+               jnp.asarray(scaler.path.u_end, u.dtype), jnp.asarray(1e-6, u.dtype))
+    ramp, report = ramp_plan(scaler, pt, s, report)
+    pv = preview(scaler, pt, s, ramp)
+    v, s_lo, acc = cap_search(scaler, s, report.bounds, ramp, pv)
+    report = anticipation(scaler, pt, s, report, ramp, pv, s_lo, acc)
+    return lower_du_max(report, v, Kind.LOOKAHEAD)
 
-    # The ramp ü → 0 itself crosses [u_{k+1}, u + s₀] at speeds up to the peak the guard
-    # plans to reach at R⁺: the velocity bound there caps R⁺ too (measured on a random RP
-    # spline: the minimum of a joint-velocity R⁺ lay inside the ramp, between the preview
-    # points, and q̇ went 0.13 % over).
-    # The acceleration interval there (at the peak speed) bounds ü now as at the preview
-    # points below: S⁺ can fall within the ramp, before the first preview point at u + s₀
-    # (seed-11 case 8008: S⁺ of a torque-rate margin row fell 3.38 → 2.58 within 0.01 of u
-    # while s₀ ≈ 0.06; ü, braked with U⁻ ≈ −66, lagged, U⁻ turned positive and τ̇ went 14 % over).
-    # And the jerk the ramp can count on: the jerk interval at each point, at the ü and speed
-    # the ramp has there, and at its end (ü = 0, the peak speed). Along the ramp u̇ rises
-    # while ü falls, so the least authority can lie inside it, and past a spline knot the
-    # rows change (f''' jumps). Measured on random RP splines (seed 16): a torque-rate row's
-    # U⁻ went −78 → −73 → −99 over a ramp from ü = 5.9, and in another case fell from −68
-    # to −46 at a knot the ramp crossed; planned with the jerk now, q̇ went 0.18 % and 0.62 %
-    # over. The ramp is then planned with the least of them (``ramp_jerk``, also the
-    # filter's velocity guard's), and its length and the preview points follow.
+
+def _ramp(scaler: Config, s: _State, jerk_lo):
+    """The ramp ü → 0 with the jerk ``jerk_lo`` (times the safety): jerk, duration, distance,
+    peak speed."""
+    J = jnp.maximum(scaler.lookahead_safety * -jerk_lo, s.tiny)
+    t = s.a_pos / J
+    return J, t, s.v0 * t + 0.5 * s.a_pos * t * t, s.v0 + 0.5 * s.a_pos * t
+
+
+def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tuple[Ramp, BoundsReport]:
+    """Phase 1: the ramp ü → 0, and the ramp jerk (``report.ramp_jerk``) lowered to the least
+    jerk authority along it.
+
+    The ramp ü → 0 itself crosses [u_{k+1}, u + s₀] at speeds up to the peak the guard
+    plans to reach at R⁺: the velocity bound there caps R⁺ too, and the acceleration
+    interval there (at the peak speed) bounds ü now as at the preview points. And the jerk
+    the ramp can count on: the jerk interval at each of its points, at the ü and speed the
+    ramp has there, and at its end (ü = 0, the peak speed). Along the ramp u̇ rises while ü
+    falls, so the least authority can lie inside it, and past a spline knot the rows change
+    (f''' jumps): the ramp is planned with the least of them (``ramp_jerk``, also the
+    filter's velocity guard's), and its length and the preview points follow.
+
+    The ramp's points lie at fixed fractions of [u_{k+1}, u + s₀] and slide with u and s₀:
+    a dip of S⁺ between u_{k+1} and the first of them would be lost once that point slid
+    past it; the point where S⁺ was tightest at the last step (``pt.watch``) is read again
+    until u passes it.
+    """
+    u, du, ddu, u_next, u_end = s.u, s.du, s.ddu, s.u_next, s.u_end
+    b, watch = report.bounds, pt.watch
+    _, t0, s0, v_peak = _ramp(scaler, s, report.ramp_jerk.lo)
+
     def terms_at(ui_):
         d = path_derivatives(scaler.path, ui_)
         return d, speed_terms_of(scaler, d)
@@ -104,16 +162,8 @@ def lookahead(scaler: Config, u, du, ddu, report: BoundsReport, d_now, st_now, w
 
     ramp_frac = jnp.arange(1, RAMP_POINTS + 1, dtype=u.dtype) / RAMP_POINTS  # the last: the ramp's end
     u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
-    a_ramp = a_pos * (1.0 - ramp_frac)
-    v_ramp = v0 + a_pos * t0 * (ramp_frac - 0.5 * ramp_frac**2)
-    # The ramp's points lie at fixed fractions of [u_{k+1}, u + s₀] and slide with u and s₀:
-    # a dip of S⁺ between u_{k+1} and the first of them is lost once that point has slid
-    # past it, and S⁺ rises back before u gets there (seed-18 cases 20891, 34144 of the
-    # property suite: a torque-rate margin row's S⁺ along the path dipped to 1.0 about 0.01
-    # ahead while the first point, 0.014 ahead, moved on; S⁺ rose 1.7 → 2.7 within two
-    # periods, the filter raised ü with U⁺ ≈ 108 and could bring it down with U⁻ ≈ −41 only,
-    # the row's offset passed its limit at the dip and τ̇ went 4–6 % over). The point where
-    # S⁺ was tightest at the last step (``watch``) is read again until u passes it.
+    a_ramp = s.a_pos * (1.0 - ramp_frac)
+    v_ramp = s.v0 + s.a_pos * t0 * (ramp_frac - 0.5 * ramp_frac**2)
     if watch is not None:
         w_u = lax.stop_gradient(jnp.asarray(watch, u.dtype))
         live = (w_u > u_next) & (w_u < u + s0)
@@ -134,133 +184,152 @@ def lookahead(scaler: Config, u, du, ddu, report: BoundsReport, d_now, st_now, w
     inside = jnp.max(jnp.where(r_jerk.empty, -jnp.inf, r_jerk.lo))
     ramp_lo = jnp.where(ddu > 0, jnp.minimum(jnp.maximum(rj.lo, inside), 0.1 * b.dddu_min), rj.lo)
     report = report._replace(ramp_jerk=rj._replace(lo=ramp_lo))
-    J_now, t0, s0, v_peak = ramp(ramp_lo)
+    _, t0, s0, v_peak = _ramp(scaler, s, ramp_lo)
+    return Ramp(t0, s0, v_peak, w_ramp, u_ramp, r_hi, r_empty, r_jhi), report
 
-    frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2  # dense near u: a falling bound
+
+def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
+    """Phase 2: the preview points u + s₀ + u̇·τ·(i/N)² (dense near u, where a falling bound
+    matters first), their path derivatives, speed terms, velocity bound (0 at the path end,
+    where the motion must stop) and S⁺ at the peak speed; the jerk rows now; and the velocity
+    curve's braking targets in the horizon, each with the authority of the preview points
+    before it."""
+    n, u, du, u_end, s0 = scaler.lookahead_points, s.u, s.du, s.u_end, ramp.s
+    frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2
     delta = s0 + jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
     ui = jnp.minimum(u + delta, u_end)
-    delta = jnp.maximum(ui - u_next - s0, 0.0)
+    delta = jnp.maximum(ui - s.u_next - s0, 0.0)
 
     def point_terms(ui_):  # what does not depend on the speed braking passes a point with
         d = path_derivatives(scaler.path, ui_)
         st = speed_terms_of(scaler, d)
         # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
         # will have been ramped to 0
-        peak = acc_interval(scaler, d, v_peak, st)
+        peak = acc_interval(scaler, d, ramp.v_peak, st)
         return d, st, velocity_bound(scaler, d, du, st), (peak.hi, peak.joint_hi)
 
     d_pts, st_pts, w, (peak_hi, peak_joint) = jax.vmap(point_terms)(ui)
-    w = jnp.where(ui >= u_end, 0.0, w)  # the path ends: the motion must stop at u_end
+    w = jnp.where(ui >= u_end, 0.0, w)
     w = jnp.maximum(w, 0.0)
-    rows_now, betas_now = jerk_rows_at(scaler, d_now, jnp.maximum(du, 0.0), st_now)
-    safety = scaler.lookahead_safety
-    per_point = jnp.ones(ui.shape + (1,), du.dtype)
-    curve = scaler.velocity_curve is not None
-    if curve:  # the grid segments in the horizon, each with the authority of the preview points before it
-        pos, pos_auth, w_g, on = curve_targets(scaler, u_next, ui[-1])
+    rows_now, betas_now = jerk_rows_at(scaler, pt.d_p, jnp.maximum(du, 0.0), pt.st_p)
+    targets = None
+    if scaler.velocity_curve is not None:
+        pos, pos_auth, w_g, on = curve_targets(scaler, s.u_next, ui[-1])
         idx = jnp.clip(jnp.searchsorted(ui, pos_auth, method="compare_all"), 0, n)
-        d_g = jnp.where(on, jnp.maximum(pos - u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
+        d_g = jnp.where(on, jnp.maximum(pos - s.u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
         w_g = jnp.where(on, jnp.maximum(w_g, 0.0), 1.0)
+        targets = (d_g, w_g, idx, on)
+    return Preview(ui, delta, d_pts, st_pts, w, peak_hi, peak_joint, rows_now, betas_now, targets)
 
-    def braking(v_cap, with_curve):
-        """The largest speed at u_{k+1} that brakes to every target, with the authorities
-        at the preview points taken at the speed braking passes them with: at most their
-        w and ``v_cap``, the highest speed the motion can have when braking starts."""
-        def at(d, st, w_):
-            # joint acceleration, path and torque rows (speed terms already evaluated) and
-            # the jerk-level rows as affine functions of ü
-            s = jnp.minimum(w_, v_cap)
-            rows, betas = jerk_rows_at(scaler, d, s, st)
-            iv = acc_interval(scaler, d, s, st)
-            return iv.lo, [tuple(r[1:]) for r in rows], betas, (iv.hi, iv.empty, iv.joint_lo, iv.joint_hi)
 
-        s_lo, arrays, betas, acc = jax.vmap(at)(d_pts, st_pts, w)
-        rows = [Rows(r.kind, *a) for r, a in zip(rows_now, arrays, strict=True)]
-        # Braking to point i crosses only the points before it: its deceleration A_i and jerk
-        # J_i are the smallest authorities now and over points 0…i (prefix minima).
-        A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, lax.cummin(-s_lo, axis=0)), tiny)
+def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool):
+    """Phase 3: the largest speed at u_{k+1} that brakes to every target, with the
+    authorities at the preview points taken at the speed braking passes them with: at most
+    their w and ``v_cap``, the highest speed the motion can have when braking starts.
 
-        # Jerk authority of both signs while ü runs between 0 and −A: the rows are affine in
-        # ü, so the interval's ends are extreme at ü = 0 or ü = −A (now and at the preview
-        # points; point j ≤ i evaluated at its own A_j ≥ A_i covers [−A_i, 0]). A deep
-        # deceleration can leave little jerk (a torque-rate row's β·ü term): plans with A/2
-        # and A/4 are tried too, and the fastest kept.
-        def authority(a):  # a: (n + 1,) accelerations, one per preview point
-            a_ = a[:, None]
-            ahead = [r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)]
-            now = [r._replace(c=r.c * per_point, d=r.d + bt * a_)
-                   for r, bt in zip(rows_now, betas_now, strict=True)]
-            iv, iv_now = intersect(ahead), intersect(now)
-            return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
+    Returns (that speed, S⁻ at the points, (S⁺, empty, binding joints of S⁻ and S⁺) there).
+    """
+    safety, tiny = scaler.lookahead_safety, s.tiny
+    per_point = jnp.ones(pv.u.shape + (1,), s.du.dtype)
 
-        j0 = authority(jnp.zeros_like(A))
-        v = jnp.zeros_like(du)
-        for frac in (1.0, 0.5, 0.25):
-            A_c = frac * A
-            J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
-            J_c = jnp.maximum(safety * J_c, tiny)
-            v_c = jnp.min(max_speed_to_brake(w, delta, A_c, J_c))
-            if with_curve:
-                v_g = max_speed_to_brake(w_g, d_g, A_c[idx], J_c[idx])
-                v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf)))
-            v = jnp.maximum(v, v_c)
-        return v, s_lo, acc
+    def at(d, st, w_):
+        # joint acceleration, path and torque rows (speed terms already evaluated) and
+        # the jerk-level rows as affine functions of ü
+        sp = jnp.minimum(w_, v_cap)
+        rows, betas = jerk_rows_at(scaler, d, sp, st)
+        iv = acc_interval(scaler, d, sp, st)
+        return iv.lo, [tuple(r[1:]) for r in rows], betas, (iv.hi, iv.empty, iv.joint_lo, iv.joint_hi)
 
-    # The cap of the speeds braking passes the points with (see the docstring). With the
-    # authorities at the speed now alone, the bound fell from 0.79 to 0.70 as u̇ rose from
-    # 0.748 to 0.754 on a Panda spline (jerk not binding); the filter, free to switch ü
-    # every period, chattered about u̇ = 0.75 above it, crossed the maximum-velocity curve
-    # and q̈ went 2.7 × its range over. Capped at the first bound (two passes), the row
-    # took 1.111 × TOPP-RA's time; with the secant step, 1.055. The first two passes leave
-    # out the curve's targets (most of a pass's cost): they only place the cap.
-    v1, _, _ = braking(v_peak, False)
+    s_lo, arrays, betas, acc = jax.vmap(at)(pv.d, pv.st, pv.w)
+    rows = [Rows(r.kind, *a) for r, a in zip(pv.rows_now, arrays, strict=True)]
+    # Braking to point i crosses only the points before it: its deceleration A_i and jerk
+    # J_i are the smallest authorities now and over points 0…i (prefix minima).
+    A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, lax.cummin(-s_lo, axis=0)), tiny)
+
+    # Jerk authority of both signs while ü runs between 0 and −A: the rows are affine in
+    # ü, so the interval's ends are extreme at ü = 0 or ü = −A (now and at the preview
+    # points; point j ≤ i evaluated at its own A_j ≥ A_i covers [−A_i, 0]). A deep
+    # deceleration can leave little jerk (a torque-rate row's β·ü term): plans with A/2
+    # and A/4 are tried too, and the fastest kept.
+    def authority(a):  # a: (n + 1,) accelerations, one per preview point
+        a_ = a[:, None]
+        ahead = [r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)]
+        now = [r._replace(c=r.c * per_point, d=r.d + bt * a_)
+               for r, bt in zip(pv.rows_now, pv.betas_now, strict=True)]
+        iv, iv_now = intersect(ahead), intersect(now)
+        return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
+
+    j0 = authority(jnp.zeros_like(A))
+    v = jnp.zeros_like(s.du)
+    for frac in (1.0, 0.5, 0.25):
+        A_c = frac * A
+        J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
+        J_c = jnp.maximum(safety * J_c, tiny)
+        v_c = jnp.min(max_speed_to_brake(pv.w, pv.delta, A_c, J_c))
+        if with_curve:
+            d_g, w_g, idx, on = pv.targets
+            v_g = max_speed_to_brake(w_g, d_g, A_c[idx], J_c[idx])
+            v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf)))
+        v = jnp.maximum(v, v_c)
+    return v, s_lo, acc
+
+
+def cap_search(scaler: Config, s: _State, b, ramp: Ramp, pv: Preview):
+    """Phase 4: the braking bound at a speed cap c with v(c) = c (see :func:`lookahead`): v(c)
+    at c = the peak speed, then at c = that bound (preview points only: the curve's targets
+    are most of a pass's cost and only place the cap), a secant step between the two, and
+    min(c, v(c)) there with the curve's targets; at most the least velocity bound inside
+    the ramp. Returns (the bound, and :func:`braking`'s S± at the points at that cap)."""
+    v_peak = ramp.v_peak
+    v1, _, _ = braking(scaler, s, b, pv, v_peak, False)
     c1 = jnp.maximum(v_peak, v1)
-    v2, _, _ = braking(c1, False)
+    v2, _, _ = braking(scaler, s, b, pv, c1, False)
     g0, g1 = v1 - v_peak, jnp.minimum(v2, c1) - c1
     den = g0 - g1
     # within [v_peak, c₁] (den > 0 only when g₀ ≥ 0 ≥ g₁); the clip only guards rounding
     c2 = jnp.where(den > 1e-12, v_peak + g0 * (c1 - v_peak) / jnp.where(den > 1e-12, den, 1.0), c1)
     c2 = jnp.clip(c2, v_peak, c1)
-    v3, s_lo, (s_hi_i, s_empty, s_jlo, s_jhi) = braking(c2, curve)
+    v3, s_lo, acc = braking(scaler, s, b, pv, c2, pv.targets is not None)
     v = jnp.minimum(c2, v3)
-    v = jnp.where(s0 > 0, jnp.minimum(v, w_ramp), v)
-    # Anticipation along the path (cf. jerk_authority, which anticipates in u̇ only): while
-    # ü > 0 is ramped to 0, u reaches u + s₀ at the peak speed; the acceleration rows there
-    # bound ü now (never below 0). Measured on random RP splines: a torque row's S⁺ fell
-    # with u faster than the torque-rate-limited ü could follow, τ 2 % over its limit.
-    s_hi = jnp.maximum(peak_hi[0], 0.0)
+    v = jnp.where(ramp.s > 0, jnp.minimum(v, ramp.w), v)
+    return v, s_lo, acc
+
+
+def anticipation(scaler: Config, pt: Point, s: _State, report: BoundsReport, ramp: Ramp, pv: Preview,
+                 s_lo, acc) -> BoundsReport:
+    """Phase 5: S± anticipated along the path, only towards ü = 0 (binding kind FEASIBILITY).
+
+    While ü > 0 is ramped to 0, u reaches u + s₀ at the peak speed; the acceleration rows
+    there bound ü now (cf. the jerk authority, which anticipates in u̇ only). And at every
+    preview point (at the speed braking passes it with) and every point inside the ramp (at
+    the peak speed), the acceleration interval widened by what the ramp jerk can change ü
+    by before u gets there bounds ü now. A point's interval may hold from just past the
+    point before it on (a spline knot between them: the jerk-margin rows jump with f'''),
+    so it is widened over the time to reach the point before it, and that time is never
+    negative (point 0, at u + s₀, lies behind u_{k+1} when s₀ = 0). Also sets the report's
+    watch point: where the ramp's S⁺ (its points and the last watch point) is tightest now.
+    """
+    b, ddu, du, u_next, safety = report.bounds, s.ddu, s.du, s.u_next, scaler.lookahead_safety
+    s_hi_i, s_empty, s_jlo, s_jhi = acc
+    s_hi = jnp.maximum(pv.peak_hi[0], 0.0)
     use = (ddu > 0) & (s_hi < b.ddu_max) & (scaler.jerk_margin >= 0)
-    s_hi, j_hi = jnp.where(use, s_hi, b.ddu_max), jnp.where(use, peak_joint[0], -1)
-    # ... and at every preview point: the acceleration interval there (at the speed braking
-    # passes it with), widened by what the ramp jerk can change ü by before u gets there,
-    # bounds ü now, again only towards 0. Its jerk-margin rows jump where f''' jumps (a
-    # spline knot): measured on random RP splines, a joint-jerk row's U⁺ fell from +29 to
-    # −12 at a knot while ü sat at −3.9 near S⁻, and q⃛ went 3.8 % over.
-    reach = (ui - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
-    # The bound at a point may hold from just past the point before it on (a spline knot
-    # between two points: the margin rows jump with f'''), so each point's interval is widened
-    # by the ramp jerk over the time to reach the point before it (seed-16 case 41162: a knot
-    # 0.0056–0.0127 ahead, between points 2 and 3, raised S⁻ from −2.2 to −1.0; seen by point
-    # 2 only 7 periods before the knot, ü could not be raised in time, q⃛ 1.2 % over).
-    # Point 0 lies at u + s₀, behind u_{k+1} when s₀ = 0: its reach is negative, and a negative
-    # slack moved S⁻ there above the point's own value (seed-21 case 57 of the Panda suite:
-    # U⁺ ≈ 800 raised S⁻ to 0 while R⁺ fell below u̇; braking was blocked, the interval
-    # emptied at a joint reversal and q̈ went 46 % of its range over). Reach is never negative.
+    s_hi, j_hi = jnp.where(use, s_hi, b.ddu_max), jnp.where(use, pv.peak_joint[0], -1)
+    reach = (pv.u - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
     reach = jnp.maximum(jnp.concatenate([reach[:1], reach[:-1]]), 0.0)
     slack = safety * reach
     ok = ~s_empty & (scaler.jerk_margin >= 0)
     cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
     # S⁺ also at the points inside the ramp, reached no sooner than at the peak speed
-    r_slack = safety * (u_ramp - u_next) / jnp.maximum(v_peak, 1e-3)
-    r_ok = ~r_empty & (scaler.jerk_margin >= 0) & (s0 > 0)
-    hi_all, slack_all = jnp.concatenate([s_hi_i, r_hi]), jnp.concatenate([slack, r_slack])
+    r_slack = safety * (ramp.u - u_next) / jnp.maximum(ramp.v_peak, 1e-3)
+    r_ok = ~ramp.empty & (scaler.jerk_margin >= 0) & (ramp.s > 0)
+    hi_all, slack_all = jnp.concatenate([s_hi_i, ramp.s_hi]), jnp.concatenate([slack, r_slack])
     cap_hi = jnp.where(jnp.concatenate([ok, r_ok]), hi_all + slack_all * -report.ramp_jerk.lo, jnp.inf)
-    s_jhi = jnp.concatenate([s_jhi, r_jhi])
+    s_jhi = jnp.concatenate([s_jhi, ramp.joint_hi])
     i_hi, i_lo = jnp.argmin(cap_hi), jnp.argmax(cap_lo)
-    if watch is not None:  # where the ramp's S⁺ (its points and the watch point) is tightest now
-        cap_r = cap_hi[n + 1:]
-        i_r = jnp.argmin(cap_r)
-        report = report._replace(watch=lax.stop_gradient(jnp.where(cap_r[i_r] < jnp.inf, u_ramp[i_r], jnp.inf)))
+    if pt.watch is not None:
+        cap_ramp = cap_hi[pv.u.shape[0]:]  # the entries of the ramp's points, after the preview points'
+        i_r = jnp.argmin(cap_ramp)
+        report = report._replace(watch=lax.stop_gradient(jnp.where(cap_ramp[i_r] < jnp.inf, ramp.u[i_r], jnp.inf)))
     ant_hi = jnp.maximum(cap_hi[i_hi], jnp.maximum(b.ddu_min, 0.0))
     ant_lo = jnp.minimum(cap_lo[i_lo], jnp.minimum(b.ddu_max, 0.0))
     use_hi = ant_hi < s_hi
@@ -268,6 +337,5 @@ def lookahead(scaler: Config, u, du, ddu, report: BoundsReport, d_now, st_now, w
     use_lo = ant_lo > b.ddu_min
     s_lo_new = jnp.where(use_lo, ant_lo, b.ddu_min)
     feas = int(Kind.FEASIBILITY)
-    binding = tag(tag(report.binding, 3, use | use_hi, feas, j_hi), 2, use_lo, feas, s_jlo[i_lo])
-    report = report._replace(bounds=b._replace(ddu_max=s_hi, ddu_min=s_lo_new), binding=binding)
-    return lower_du_max(report, v, Kind.LOOKAHEAD)
+    binding = tag(tag(report.binding, "ddu_max", use | use_hi, feas, j_hi), "ddu_min", use_lo, feas, s_jlo[i_lo])
+    return report._replace(bounds=b._replace(ddu_max=s_hi, ddu_min=s_lo_new), binding=binding)

@@ -36,9 +36,8 @@ def crossed_rows(scaler: Config, d, d_p, du, du_p, ddu, terms, T):
     A C² path's f''' may jump inside the period (a cubic spline's knot): the joint jerk
     f'·u⃛ + 3f''u̇ü + f'''u̇³ and the torque rate then follow one expression before the jump
     and another after it, and the rows at t_k (this end's f''') and at t_{k+1} (that end's)
-    check each expression at one end only. Measured on a random RP spline (seed-16 case
-    24521 of the property suite): in the period holding the knot, q⃛ ran from 158.6 down to
-    149.4 for a limit of 149.4, while both end rows held. Each expression is linear in t to
+    check each expression at one end only, and the motion inside the period can go over
+    while both end rows hold. Each expression is linear in t to
     O(T²) over the period, so checking both at both ends bounds it throughout. Off the jumps
     the other end's f''' differs by O(u̇T·f⁗): the rows nearly repeat the end rows.
 

@@ -35,6 +35,7 @@ class Kind(enum.IntEnum):
     LOOKAHEAD = 7  # R⁺ lowered by the velocity look-ahead (braking to a bound ahead)
     FEASIBILITY = 8  # R⁺ lowered so that [S⁻, S⁺] keeps a braking and accelerating margin
     JERK_MARGIN = 9  # S± bounded so that the jerk-level rows keep authority of both signs
+    POWER = 10  # joint mechanical power τ·q̇ (:class:`~jaxscale.bounds.JointPowerSource`)
 
 
 class Rows(NamedTuple):
@@ -148,17 +149,19 @@ def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) ->
     return BoundsReport(bounds, Binding(kind, joint), empty)
 
 
-def tag(binding: Binding, i: int, where, kind, joint) -> Binding:
-    """Binding with bound i (the order of Bounds' fields) set to (kind, joint) where ``where``."""
+def tag(binding: Binding, bound: str, where, kind, joint) -> Binding:
+    """Binding with ``bound`` (a field of :class:`Bounds`: ``"du_max"``, ...) set to
+    (kind, joint) where ``where``."""
+    i = Bounds._fields.index(bound)
     return Binding(binding.kind.at[..., i].set(jnp.where(where, kind, binding.kind[..., i])),
-                           binding.joint.at[..., i].set(jnp.where(where, joint, binding.joint[..., i])))
+                   binding.joint.at[..., i].set(jnp.where(where, joint, binding.joint[..., i])))
 
 
 def lower_du_max(report: BoundsReport, v, kind) -> BoundsReport:
     """R⁺ ← min(R⁺, v), tagging the binding kind where v is the smaller."""
     b = report.bounds
     return report._replace(bounds=b._replace(du_max=jnp.minimum(b.du_max, v)),
-                           binding=tag(report.binding, 1, v < b.du_max, int(kind), -1))
+                           binding=tag(report.binding, "du_max", v < b.du_max, int(kind), -1))
 
 
 def resolve_crossed(bounds: Bounds) -> Bounds:

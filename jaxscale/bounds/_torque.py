@@ -15,9 +15,8 @@ import jax
 import jax.numpy as jnp
 
 from ..dynamics import Measurement
-from ._config import Config
-from ._kinematic import kinematic_levels
-from ._limits import JointLimits
+from ._levels import At, Levels
+from ._limits import Limit
 from ._rows import Kind, Rows
 
 Array = jax.Array
@@ -109,75 +108,22 @@ def torque_at_speed(robot, st: SpeedTerms, d, v) -> Array:
     return st.g0 + st.b * v[..., None] ** 2 + robot.model.dof_damping * fv + robot.coulomb * jnp.tanh(fv / robot.eps)
 
 
-def robot_rows(robot, d, du, ddu, limits: JointLimits, measurement=None, rate: bool = True):
-    """Torque rows (ü level) and torque-rate rows (u⃛ level, if ``rate``), with their terms."""
-    acc, jerk = [], []
-    if limits.tau is None and limits.taud is None:
-        return acc, jerk, None
-    rate = rate and limits.taud is not None
-    t = torque_terms(robot, d, du, ddu, measurement, rate=rate)
-    if limits.tau is not None:
-        acc.append(Rows(Kind.TORQUE, t.a1, t.a2, limits.tau.lo, limits.tau.hi))
-    if rate:
-        jerk.append(Rows(Kind.TORQUE_RATE, t.a1, t.b2, limits.taud.lo, limits.taud.hi))
-    return acc, jerk, t
+class TorqueSource:
+    """Torque rows τ⁻ ≤ a1·ü + a2 ≤ τ⁺ (paper (24)), from the torque terms an :class:`At`
+    carries (model-based: the speed terms in closed form; controller mode: the controller's law)."""
 
+    needs_terms = True
+    needs_rate = False
 
-def model_levels(scaler: Config, d, du, ddu, st):
-    """:func:`levels` in model-based mode, from the speed terms at d: τ = a1·ü + a2(u̇) and
-    τ̇ = a1·u⃛ + β(u̇)·ü + γ(u̇) in closed form (:func:`torque_at_speed`,
-    :func:`rate_at_speed`), the a1, a2, b2 of (22)–(31) without an MJX evaluation."""
-    _, vel, acc, jerk = kinematic_levels(scaler, d, du, ddu)
-    if st is None:
-        return vel, acc, jerk, None
-    robot, taud = scaler.robot, scaler.limits.taud
-    a2 = torque_at_speed(robot, st, d, du)
-    acc = acc + torque_rows(scaler, d, du, st)
-    b2 = jnp.zeros_like(a2)
-    if st.da1 is not None:
-        beta, gamma = rate_at_speed(robot, st, d, du)
-        b2 = beta * ddu[..., None] + gamma
-        jerk = jerk + [Rows(Kind.TORQUE_RATE, st.a1, b2, taud.lo, taud.hi)]
-    return vel, acc, jerk, TorqueTerms(st.a1, a2, b2)
+    def __init__(self, robot, limit: Limit):
+        self.robot, self.limit = robot, limit
 
+    def rows(self, at: At) -> Levels:
+        if at.terms is None:
+            return Levels([], [], [])
+        t, lim = at.terms, self.limit
+        return Levels([], [Rows(Kind.TORQUE, t.a1, t.a2, lim.lo, lim.hi)], [])
 
-def levels(scaler: Config, d, du, ddu, measurement, rate: bool = True):
-    """Rows of the three levels at path derivatives d and state (u̇, ü).
-
-    ``rate=False``: the caller discards the jerk level; the torque-rate jvp is skipped.
-    """
-    limits, vel, acc, jerk = kinematic_levels(scaler, d, du, ddu)
-    extra = None
-    if scaler.robot is not None:
-        rows_acc, rows_jerk, extra = robot_rows(scaler.robot, d, du, ddu, limits, measurement, rate=rate)
-        acc, jerk = acc + rows_acc, jerk + rows_jerk
-    return vel, acc, jerk, extra
-
-
-def torque_rows(scaler: Config, d, v, st) -> list:
-    """Model-based torque rows at speed v, τ = a1·ü + a2(v), in closed form from the speed
-    terms (the a1, a2 of (22) that :func:`torque_terms` gives by two MJX evaluations)."""
-    tau = scaler.limits.tau
-    if st is None or tau is None:
+    def jerk_rows_at_speed(self, d, v, st):
         return []
-    return [Rows(Kind.TORQUE, st.a1, torque_at_speed(scaler.robot, st, d, v), tau.lo, tau.hi)]
 
-
-def speed_terms_pair(scaler: Config, d0, d1):
-    """The speed terms at d0 and at d1, in one batched evaluation (one copy in the program)."""
-    if not has_speed_terms(scaler):
-        return None, None
-    both = jax.tree.map(lambda a, b: jnp.stack([a, b]), d0, d1)
-    st = jax.vmap(lambda x: speed_terms_of(scaler, x))(both)
-    return jax.tree.map(lambda x: x[0], st), jax.tree.map(lambda x: x[1], st)
-
-
-def has_speed_terms(scaler: Config) -> bool:
-    lim = scaler.limits
-    return scaler.robot is not None and (lim.tau is not None or lim.taud is not None)
-
-
-def speed_terms_of(scaler: Config, d):
-    if has_speed_terms(scaler):
-        return speed_terms(scaler.robot, d, rate=scaler.limits.taud is not None)
-    return None

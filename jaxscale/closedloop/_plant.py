@@ -1,7 +1,7 @@
 """Plant block: the true robot with saturating actuators, and its sensors.
 
 The plant integrates MJX forward dynamics (``mjx.forward``; smooth Coulomb friction as in
-:mod:`jaxscale._robot`) with the classical fourth-order Runge–Kutta method, ``substeps``
+:mod:`jaxscale.dynamics`) with the classical fourth-order Runge–Kutta method, ``substeps``
 steps per control period T, the applied torque held constant over the period (zero-order
 hold). Actuators saturate: the applied torque is first rate-limited, τ_k ∈ τ_{k−1} + T·[τ̇⁻, τ̇⁺]
 (when ``taud`` is given), then clipped to [τ⁻, τ⁺] (when ``tau`` is given).

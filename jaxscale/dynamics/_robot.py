@@ -1,11 +1,12 @@
-"""Robot models: MJCF → inverse dynamics, torque and torque-rate rows (§3).
+"""Robot models: MJCF → inverse dynamics (§3); the torque and torque-rate rows built on it are
+in :mod:`jaxscale.bounds` (``_torque``, ``_torque_rate``).
 
 Inverse dynamics ID(q, q̇, q̈) = Ĥ(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) + v̂(q̇) is MuJoCo's
 ``qfrc_inverse`` with contacts and constraints off (rigid body, gravity, armature, joint
 damping = viscous friction V₁, joint springs) plus an explicit smooth Coulomb term
 V₂·tanh(q̇/ε). Three implementations of the same function (``load_robot(dynamics=...)``):
 ``"rnea"`` (default), a recursive Newton–Euler pass over the MJCF's tree written as fused
-element-wise arithmetic (:mod:`jaxscale._rnea`), ``"rnea_compact"``, the same pass as array
+element-wise arithmetic (:mod:`jaxscale.dynamics._rnea`), ``"rnea_compact"``, the same pass as array
 operations over the bodies (a smaller program: faster to compile), and ``"mjx"``,
 ``mjx.inverse``. All are checked against MuJoCo's C ``mj_inverse``; the first is several
 times faster to run (one fused kernel; docs/benchmarks.md). MuJoCo's ``frictionloss`` (V₂
@@ -184,7 +185,7 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "
 
     Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
     ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε). ``dynamics``, the same
-    function three ways: ``"rnea"`` (:mod:`jaxscale._rnea`, the default: fastest to run),
+    function three ways: ``"rnea"`` (:mod:`jaxscale.dynamics._rnea`, the default: fastest to run),
     ``"rnea_compact"`` (the same pass as array operations over the bodies: compiles several
     times faster for arms of many bodies, runs slower batched) or ``"mjx"`` (``mjx.inverse``).
     """

@@ -270,7 +270,7 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du
         stops moving). Positive values are treated as 0.
       ramp_jerk: optional (lo, hi) jerk the velocity guards plan their ramps with, in place
         of (U⁻, U⁺) where it is smaller in size (a jerk bound that shrinks as ü goes to 0,
-        :func:`jaxscale._scaler._ramp_jerk`). The applied jerk is still clipped to [U⁻, U⁺].
+        :func:`jaxscale.bounds._authority.plan_ramp_jerk`). The applied jerk is still clipped to [U⁻, U⁺].
 
     Returns:
       The state after one step, with ``dddu`` the jerk applied during it.

@@ -1,7 +1,7 @@
 """The demo: the paper's §V in closed loop — five scenarios on the RP manipulator.
 
 (a) time law (42) applied directly, (b) a torque-only scaler, (c) the full scaler with all
-five limits, (d) an uncertain model, (e) velocity noise (see :mod:`jaxscale._scenarios`).
+five limits, (d) an uncertain model, (e) velocity noise (see :mod:`jaxscale.paper._scenarios`).
 Writes ``report.md`` and PNG figures in the style of the paper's Fig. 4–9.
 """
 

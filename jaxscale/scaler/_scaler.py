@@ -68,7 +68,7 @@ class Scaler:
       speed: the filter could then only accelerate.
     jerk_margin: κ_j ∈ [0, 1), or negative to switch it off: the fraction of each two-sided
       jerk-level limit (joint jerk, torque rate) kept free at u⃛ = 0, which bounds ü (the
-      thesis' thresholds Ũ on the jerk bounds, :func:`_jerk_authority`). Without it, the
+      thesis' thresholds Ũ on the jerk bounds, :func:`~jaxscale.bounds._authority.jerk_authority`). Without it, the
       f'''u̇³ and torque-rate terms can make U⁻ > 0: the filter could then not brake.
     tool_limits: limits on the tool's twist, acceleration and jerk (thesis (3.9)–(3.11));
       the path must carry its tool pose (:func:`~jaxscale.ik_path`, :func:`~jaxscale.with_tool`).
@@ -79,6 +79,8 @@ class Scaler:
       preview points (``None``: off).
     curve_refine: samples of ``velocity_curve`` per braking cell (static): a cell's target is
       the least R⁺ sampled in it, so that dips narrower than a cell are kept.
+    constraints: further constraint sources (:class:`~jaxscale.bounds.Source`, each a
+      pytree), after the built-in ones (``js.bounds.sources``): a limit type of your own.
     """
 
     path: Path
@@ -96,12 +98,14 @@ class Scaler:
     tool_limits: ToolLimits | None = None
     velocity_curve: Array | None = None
     curve_refine: int = 1
+    constraints: tuple = ()
 
 
 jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
-                 "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve"],
+                 "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve",
+                 "constraints"],
     meta_fields=["predictive", "lookahead_points", "curve_refine"],
 )
 

@@ -60,6 +60,15 @@ def check_scaler(scaler) -> None:
             raise ValueError("robot: torque or torque-rate limits need a robot model (Scaler(robot=...))")
     for field in ("du", "ddu", "dddu"):
         _check_limit(f"path_limits.{field}", getattr(scaler.path_limits, field), 1, allow_inf=True)
+    if not isinstance(scaler.constraints, tuple):
+        raise TypeError(f"constraints: expected a tuple of constraint sources, got {type(scaler.constraints).__name__}")
+    for i, src in enumerate(scaler.constraints):
+        missing = [m for m in ("rows", "jerk_rows_at_speed", "needs_terms", "needs_rate") if not hasattr(src, m)]
+        if missing:
+            raise TypeError(f"constraints[{i}]: a {type(src).__name__} is no constraint source "
+                            f"(js.bounds.Source); it lacks {', '.join(missing)}")
+        if getattr(src, "needs_terms", False) and scaler.robot is None:
+            raise ValueError(f"constraints[{i}]: {type(src).__name__} reads torque terms and needs a robot model")
     if scaler.tool_limits is not None:
         if path.tool is None:
             raise ValueError("tool_limits: the path has no tool pose; build it with js.ik_path(...) "

@@ -60,7 +60,7 @@ def test_feasibility_bound_without_velocity_rows_is_exact_to_its_precision():
     A bisection of [0, BIG] erred by BIG·2⁻⁴⁰ ≈ 0.009 (0.4 %); float32 to its precision."""
     mujoco = pytest.importorskip("mujoco")
     from jaxscale.bounds._feasibility import velocity_bound as _velocity_bound
-    from jaxscale.bounds._torque import speed_terms_of as _speed_terms
+    from jaxscale.bounds._sources import speed_terms_of as _speed_terms
 
     robot = js.perturb_robot(js.load_robot("rp"), damping=0.0, coulomb=0.0)
     tau = js.limit([-20.0, -20.0], [20.0, 20.0])

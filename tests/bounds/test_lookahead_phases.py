@@ -1,0 +1,141 @@
+"""The look-ahead's phases one by one (ramp plan → preview → braking → cap search →
+anticipation), on random states of the RP robot with all five limits, against the closed
+forms they must satisfy."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxscale as js
+from jaxscale.bounds import _authority, _feasibility, _lookahead, _point, _rows
+from jaxscale.bounds._braking import brake_distance
+
+N_STATES = 24
+
+
+def _scaler(curve: bool):
+    path = js.spline_path(np.asarray(js.paper.rp_ellipse()(0.0)) + np.random.default_rng(5).uniform(-0.4, 0.4, (5, 2)))
+    sc = js.Scaler(path, js.paper.rp_limits(), dt=1e-3, robot=js.load_robot("rp"), lookahead_points=6)
+    return js.with_velocity_curve(sc, 16) if curve else sc
+
+
+def _states(seed=0):
+    rng = np.random.default_rng(seed)
+    return (jnp.asarray(rng.uniform(0.0, 0.9, N_STATES)), jnp.asarray(rng.uniform(0.0, 0.8, N_STATES)),
+            jnp.asarray(rng.uniform(-3.0, 3.0, N_STATES)))
+
+
+def _entry(sc, u, du, ddu):
+    """The point, the report as the look-ahead receives it, and its state record."""
+    pt = _point.point(sc, u, du, ddu, watch=jnp.asarray(jnp.inf))
+    from jaxscale.bounds._estimator import rows
+
+    report = _feasibility.feasibility(sc, pt, _authority.jerk_authority(sc, pt, rows(sc, pt)))
+    u_next = u + sc.dt * du + 0.5 * sc.dt**2 * ddu
+    s = _lookahead._State(u, du, ddu, jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0), u_next,
+                          jnp.asarray(sc.path.u_end, u.dtype), jnp.asarray(1e-6, u.dtype))
+    return pt, report, s
+
+
+@pytest.fixture(scope="module")
+def phases():
+    sc = _scaler(curve=True)
+
+    @jax.jit
+    @jax.vmap
+    def run(u, du, ddu):
+        pt, report, s = _entry(sc, u, du, ddu)
+        ramp, rep1 = _lookahead.ramp_plan(sc, pt, s, report)
+        pv = _lookahead.preview(sc, pt, s, ramp)
+        v, s_lo, acc = _lookahead.cap_search(sc, s, report.bounds, ramp, pv)
+        rep2 = _lookahead.anticipation(sc, pt, s, rep1, ramp, pv, s_lo, acc)
+        wb = jax.vmap(lambda x: _feasibility.velocity_bound(sc, js.path_derivatives(sc.path, x), du,
+                                                            None))(pv.u)
+        return dict(report=report, ramp=ramp, rep1=rep1, pv_u=pv.u, pv_w=pv.w, pv_delta=pv.delta, v=v,
+                    rep2=rep2, wb=wb)
+
+    return sc, _states(), run(*_states())
+
+
+def test_ramp_plan_is_the_jerk_limited_ramp_with_the_least_authority(phases):
+    sc, (u, du, ddu), out = phases
+    r, rep0, rep1 = out["ramp"], out["report"], out["rep1"]
+    lo0, lo1 = np.asarray(rep0.ramp_jerk.lo), np.asarray(rep1.ramp_jerk.lo)
+    pos = np.asarray(ddu) > 0
+    # the ramp jerk only loses authority, and keeps a tenth of the jerk bound
+    assert np.all(lo1[pos] >= lo0[pos] - 1e-12)
+    assert np.all(lo1[pos] <= 0.1 * np.asarray(rep0.bounds.dddu_min)[pos] + 1e-12)
+    np.testing.assert_array_equal(lo1[~pos], lo0[~pos])
+    # duration, distance and peak speed of the ramp ü → 0 with that jerk (times the safety)
+    J = np.maximum(float(sc.lookahead_safety) * -lo1, 1e-6)
+    a, v = np.maximum(np.asarray(ddu), 0.0), np.maximum(np.asarray(du), 0.0)
+    t = a / J
+    np.testing.assert_allclose(r.t, t, rtol=1e-12)
+    np.testing.assert_allclose(r.s, v * t + 0.5 * a * t * t, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r.v_peak, v + 0.5 * a * t, rtol=1e-12)
+    assert np.all(np.asarray(r.s)[~pos] == 0.0)
+
+
+def test_preview_points_and_their_velocity_bound(phases):
+    sc, (u, du, ddu), out = phases
+    ui, w, r = np.asarray(out["pv_u"]), np.asarray(out["pv_w"]), out["ramp"]
+    n = sc.lookahead_points
+    assert ui.shape == (N_STATES, n + 1)
+    assert np.all(np.diff(ui, axis=1) >= 0)
+    u_end = float(sc.path.u_end)
+    frac = (np.arange(n + 1) / n) ** 2
+    expect = np.minimum(np.asarray(u)[:, None] + np.asarray(r.s)[:, None]
+                        + np.maximum(np.asarray(du), 1e-3)[:, None] * float(sc.lookahead_horizon) * frac, u_end)
+    np.testing.assert_allclose(ui, expect, rtol=1e-12)
+    past = ui >= u_end
+    assert np.all(w[past] == 0.0)
+    np.testing.assert_allclose(w[~past], np.maximum(np.asarray(out["wb"])[~past], 0.0), rtol=1e-12)
+
+
+def test_braking_bound_is_at_most_the_bound_where_no_distance_is_left(phases):
+    """The braking phase's bound (through the cap search) is a speed that can still brake to
+    every point's w: at a point with no distance left (point 0, at u + s₀, where the ramp
+    ends) it is at most that point's w."""
+    sc, _, out = phases
+    v_b, w, delta = np.asarray(out["v"]), np.asarray(out["pv_w"]), np.asarray(out["pv_delta"])
+    assert np.all(v_b >= 0.0)
+    # a bound above a point's w needs a positive distance to brake; at distance 0 it is w
+    at_zero = delta <= 0.0
+    assert np.sum(at_zero[:, 0]) >= N_STATES // 2  # point 0 lies where braking can begin (u_{k+1} ≥ u)
+    for k in range(N_STATES):
+        if np.any(at_zero[k]):
+            assert v_b[k] <= np.min(w[k][at_zero[k]]) + 1e-9
+
+
+def test_cap_search_stays_below_the_ramp_and_the_cap(phases):
+    sc, _, out = phases
+    v, r = np.asarray(out["v"]), out["ramp"]
+    ramping = np.asarray(r.s) > 0
+    assert np.all(v[ramping] <= np.asarray(r.w)[ramping] + 1e-12)
+    assert np.all(v >= 0.0)
+
+
+def test_anticipation_moves_s_only_towards_zero(phases):
+    _, _, out = phases
+    b0, b1 = out["rep1"].bounds, out["rep2"].bounds
+    lo0, hi0, lo1, hi1 = (np.asarray(x) for x in (b0.ddu_min, b0.ddu_max, b1.ddu_min, b1.ddu_max))
+    assert np.all(hi1 <= hi0) and np.all(lo1 >= lo0)
+    assert np.all(hi1 >= np.minimum(hi0, np.maximum(lo0, 0.0)) - 1e-12)
+    assert np.all(lo1 <= np.maximum(lo0, np.minimum(hi0, 0.0)) + 1e-12)
+    changed = (hi1 != hi0) | (lo1 != lo0)
+    kind = np.asarray(out["rep2"].binding.kind)
+    fields = _rows.Bounds._fields
+    moved = (hi1 != hi0)
+    assert np.all(kind[moved, fields.index("ddu_max")] == int(js.Kind.FEASIBILITY))
+    assert changed.shape == (N_STATES,)
+
+
+def test_braking_distance_of_the_bound_on_a_single_far_target():
+    """One target at a known distance with constant authorities: the closed-form braking
+    speed is the v whose jerk-limited braking distance is that distance."""
+    from jaxscale.bounds._braking import max_speed_to_brake
+
+    w, delta, A, J = jnp.asarray(0.3), jnp.asarray(0.4), jnp.asarray(5.0), jnp.asarray(80.0)
+    v = max_speed_to_brake(w, delta, A, J)
+    assert float(brake_distance(v, w, A, J)) == pytest.approx(0.4, rel=1e-10)
