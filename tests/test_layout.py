@@ -104,3 +104,15 @@ def test_the_flat_api_is_the_namespaces_names():
             continue
         assert n in owners, f"js.{n} is exported by no namespace"
         assert owners[n] is obj
+
+
+def test_every_test_folder_is_collected():
+    """pyproject's testpaths lists the folders heaviest first; a folder left out would not run."""
+    import tomllib
+
+    root = PKG.parent
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]["testpaths"])
+    tests = root / "tests"
+    have = {f"tests/{p.parent.relative_to(tests)}" if p.parent != tests else f"tests/{p.name}"
+            for p in tests.rglob("test_*.py")}
+    assert have <= listed, f"not in pyproject's testpaths: {sorted(have - listed)}"

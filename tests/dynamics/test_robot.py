@@ -137,7 +137,7 @@ def test_controller_mode_terms_reduce_to_model_based_on_the_path_and_add_feedbac
     path = js.paper.rp_ellipse()
     d = path.derivatives(jnp.asarray(1.1))
     du, ddu = jnp.asarray(1.3), jnp.asarray(0.4)
-    terms = jax.jit(ROBOT.terms)  # unjitted MJX dispatches op by op (seconds)
+    terms = jax.jit(lambda *a: js.bounds.torque_terms(ROBOT, *a))  # unjitted MJX dispatches op by op (seconds)
     base = terms(d, du, ddu)
     qdd = d.f2 * du**2 + d.f1 * ddu
     kp, kv = jnp.asarray([800.0, 2500.0]), jnp.asarray([20.0, 30.0])
@@ -162,7 +162,7 @@ def test_controller_mode_terms_reduce_to_model_based_on_the_path_and_add_feedbac
 
 def test_rate_at_speed_equals_the_jvp_torque_rate():
     """τ̇ in closed form from the speed terms' u-derivatives (Robot.rate_at_speed, used by the
-    jerk margin and the look-ahead) against the jvp of (31) in Robot.terms."""
+    jerk margin and the look-ahead) against the jvp of (31) in js.bounds.torque_terms."""
     robot = js.load_robot("rp")
     d = js.path_derivatives(js.paper.rp_ellipse(), jnp.asarray(0.9))
 
@@ -181,7 +181,7 @@ def test_rate_at_speed_equals_the_jvp_torque_rate():
 def test_mass_times_is_the_c_api_inertia_and_carries_the_f3_of_the_rate_terms():
     """Robot.mass_times against mj_fullM, the identity the crossed torque-rate rows use (f'''
     enters τ̇ only through M(q)·f'''·u̇³: speed terms' db and b2 of (31)), and the speed
-    terms' τ at speed v against Robot.terms (the predicted torque rows' closed form)."""
+    terms' τ at speed v against js.bounds.torque_terms (the predicted torque rows' closed form)."""
     robot = js.load_robot("rp")
     m = js.mj_model("rp")
     dat = mujoco.MjData(m)
