@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 import toppra_compare as tc  # noqa: E402  (benchmarks/toppra_compare.py: its RP problem, scaler, re-check)
 
 import jaxscale as js  # noqa: E402
+from jaxscale.testing import peers  # noqa: E402
 
 KEYS = ("qd", "qdd", "qddd", "tau", "taud")
 
@@ -120,7 +121,8 @@ def main() -> None:
           "(q̇ q̈ q⃛ τ τ̇) | empty / bad | paths/s (batch) | compile [s] | / TOPP-RA's paths/s |")
     print("|---|---|---|---|---|---|---|---|---|")
     for ms in a.periods_ms:
-        tc.DT = ms * 1e-3
+        # the period of the scalers make_scaler builds (jaxscale.testing.peers reads its own DT)
+        peers.DT = tc.DT = ms * 1e-3
         T, viol, empty, bad = quality(path, prob, int(np.ceil(3.0 * T_all / tc.DT)), a.fine_ms * 1e-3)
         n_steps = int(np.ceil(1.3 * T_all / tc.DT))
         rate, comp = tc.throughput(prob, "all", a.batch, n_steps, a.repeats) if a.batch else (float("nan"),) * 2

@@ -46,6 +46,7 @@ from jaxscale.testing.peers import (  # noqa: E402, F401  (the names sibling scr
     SAFETY,
     make_scaler,
     problems,
+    recheck,
     rp_batch,
     run_jaxscale,
     run_toppra,
