@@ -2,22 +2,8 @@
 
     python benchmarks/toppra_compare.py [--panda-paths 3] [--batches 1 100 1000] [--grid 100]
 
-Problems: the paper's RP ellipse (its five limits) and random 5-waypoint splines for the
-Panda-like arm (Franka's limits). Both methods get the same path (TOPP-RA evaluates
-jaxscale's path and its derivatives) and, for torque limits, the same rigid-body inverse
-dynamics (MuJoCo's C ``mj_inverse`` for TOPP-RA, MJX inside jaxscale; viscous and Coulomb
-friction removed from both, since TOPP-RA's torque constraint takes τ = a·s̈ + b·ṡ² + c only).
-
-Limit sets: "va" (q̇, q̈), "vt" (q̇, τ), "all" (q̇, q̈, q⃛, τ, τ̇). jaxscale in minimum-time use:
-reference u_d = u_end from t = 0 (far ahead), the filter shapes the motion; in "va" and "vt"
-its jerk limit is set to 100× the real one so that it does not bind. jaxscale's scaler has
-its 512-point velocity curve (``--curve``; the property suite's setting). TOPP-RA in "all"
-gets q̇, q̈, τ (it cannot limit jerk or torque rate).
-
-Every output is re-checked outside the method: sampled at 1 kHz (TOPP-RA's spline at
-10 kHz, 10× denser), q̇, q̈ from the method's own derivatives, q⃛ and τ̇ by finite differences,
-τ by ``mj_inverse``. Violations are max (x − hi)⁺, (lo − x)⁺ over the run as a fraction of
-the limit's range.
+The problems, the limit sets, both methods' runs and the re-check outside either are those of
+:mod:`jaxscale.testing.peers` (its docstring says what each is).
 
 Throughput: the vmapped ``scale`` is compiled ahead of time ("compile [s]" is compilation
 alone); ``--repeats`` runs are then timed, the first of them also checking that every path

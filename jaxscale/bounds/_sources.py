@@ -136,6 +136,7 @@ def has_speed_terms(scaler: Config) -> bool:
 def speed_terms_of(scaler: Config, d):
     """The speed terms at d (with their u-derivatives where a source reads the torque rate),
     None where no source reads torque terms."""
-    if has_speed_terms(scaler):
-        return speed_terms(scaler.robot, d, rate=any(s.needs_rate for s in sources(scaler)))
+    srcs = sources(scaler)
+    if scaler.robot is not None and any(s.needs_terms for s in srcs):
+        return speed_terms(scaler.robot, d, rate=any(s.needs_rate for s in srcs))
     return None

@@ -19,9 +19,6 @@ Every output is re-checked outside the method: sampled at 1 kHz (TOPP-RA's splin
 τ by ``mj_inverse``. Violations are max (x − hi)⁺, (lo − x)⁺ over the run as a fraction of
 the limit's range.
 
-Throughput: the vmapped ``scale`` is compiled ahead of time ("compile [s]" is compilation
-alone); ``--repeats`` runs are then timed, the first of them also checking that every path
-of the batch reached its end; paths/s is batch / median run time.
 """
 
 from __future__ import annotations

@@ -10,6 +10,7 @@ import pytest
 import jaxscale as js
 from jaxscale.bounds import _authority, _feasibility, _lookahead, _point, _rows
 from jaxscale.bounds._braking import brake_distance
+from jaxscale.bounds._estimator import rows
 
 N_STATES = 24
 
@@ -29,8 +30,6 @@ def _states(seed=0):
 def _entry(sc, u, du, ddu):
     """The point, the report as the look-ahead receives it, and its state record."""
     pt = _point.point(sc, u, du, ddu, watch=jnp.asarray(jnp.inf))
-    from jaxscale.bounds._estimator import rows
-
     report = _feasibility.feasibility(sc, pt, _authority.jerk_authority(sc, pt, rows(sc, pt)))
     u_next = u + sc.dt * du + 0.5 * sc.dt**2 * ddu
     s = _lookahead._State(u, du, ddu, jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0), u_next,
