@@ -32,6 +32,7 @@ from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the s
 import jaxscale as js  # noqa: E402
 from jaxscale.bounds import _feasibility  # noqa: E402
 from jaxscale.filter import _filter  # noqa: E402
+from jaxscale.scaler import CompiledStep  # noqa: E402
 
 VARIANTS = ("full", "filter-1", "ramp-0", "feasibility-1", "none")
 
@@ -63,7 +64,7 @@ def main() -> None:
     steps = {}
     for v in a.variants:
         with cuts(v):
-            steps[v] = js.compile_step(sc)
+            steps[v] = CompiledStep(sc, js.scaler_init(sc), loop=False)  # kernels as they are
     ns = {v: [] for v in steps}
     for _ in range(max(1, a.steps // a.block)):
         for v, step in steps.items():
@@ -72,7 +73,7 @@ def main() -> None:
                 ref = sl.online_reference(k, u_end)
                 t0 = time.perf_counter_ns()
                 state, sample = step(state, ref)
-                sample.q.block_until_ready()
+                jax.block_until_ready(sample.q)
                 ns[v].append(time.perf_counter_ns() - t0)
     print(f"{a.robot}, js.compile_step, {len(ns[a.variants[0]])} steps per variant in blocks of {a.block} "
           f"(CPU, float64, look-ahead 0)")
@@ -80,7 +81,7 @@ def main() -> None:
     print("|---|---|---|---|")
     for v, x in ns.items():
         med, p99 = sl.stats(x)
-        print(f"| {v} | {med:.1f} | {p99:.1f} | {count_kernels(steps[v].as_text())} |", flush=True)
+        print(f"| {v} | {med:.1f} | {p99:.1f} | {count_kernels(steps[v].compiled.as_text())} |", flush=True)
 
 
 if __name__ == "__main__":

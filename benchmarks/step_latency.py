@@ -17,17 +17,26 @@ then called step by step with the state fed back, timing each call with
 Ruckig (``ruckig.Ruckig(n, 1 ms)``): per-cycle ``update`` of a state-to-target motion with
 the same number of joints, velocity/acceleration/jerk limits, re-targeted when reached.
 float64 on CPU; medians and p99 in µs.
+
+Options: ``--sync`` runs programs on the calling thread (``jax_cpu_enable_async_dispatch``
+off: no thread switch per call, what a control loop that owns its process can set);
+``--small-loops`` sets XLA:CPU's small-while-loop byte threshold high (XLA_FLAGS, before
+JAX starts) so that ``js.compile_step``'s one-trip loop is emitted as a single kernel;
+``--json`` writes the medians, p99s, kernel counts and the raw latencies (µs) with a
+manifest; ``--plot`` a histogram PNG of the ``js.compile_step`` latencies against Ruckig's.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 from jaxscale._util.env import set_default_xla_flags
 
-set_default_xla_flags()
+SMALL_LOOPS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
+set_default_xla_flags(SMALL_LOOPS if "--small-loops" in sys.argv else "")
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
@@ -35,6 +44,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
+from jaxscale.scaler import CompiledStep  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
@@ -48,9 +58,24 @@ def problem(name: str, lookahead: int, dynamics: str = "rnea") -> js.Scaler:
     return js.Scaler(path, js.paper.panda_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
 
 
+RAW: dict[str, list[float]] = {}  # variant label → latencies in µs (for --json / --plot)
+
+
 def stats(ns: list[int]) -> tuple[float, float]:
     a = np.asarray(ns, float) / 1e3
+    stats.last = a
     return float(np.median(a)), float(np.percentile(a, 99))
+
+
+def entry_kernels(hlo: str) -> int:
+    """Thunks of a compiled program's entry computation (not parameters, constants, tuples,
+    tuple elements or bitcasts); a loop or a call counts once."""
+    import re
+
+    entry = hlo[hlo.index("ENTRY"):]
+    entry = entry[:entry.index("\n}")]
+    ops = re.findall(r"= \S+ ([\w-]+)\(", entry)
+    return sum(op not in ("parameter", "constant", "tuple", "get-tuple-element", "bitcast") for op in ops)
 
 
 def online_reference(k: int, u_end: float) -> js.Reference:
@@ -67,7 +92,7 @@ def _loop(scaler: js.Scaler, steps: int, call) -> tuple[float, float]:
     for k in range(steps):
         t0 = time.perf_counter_ns()
         state, sample = call(state, k)
-        sample.q.block_until_ready()
+        jax.block_until_ready(sample.q)
         ns.append(time.perf_counter_ns() - t0)
         if k % 2000 == 1999:
             state = js.scaler_init(scaler)
@@ -93,15 +118,16 @@ def time_aot(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     return _loop(scaler, steps, lambda state, k: comp(state, np.float64(k * 1e-3)))
 
 
-def time_compile_step(scaler: js.Scaler, steps: int) -> tuple[float, float]:
-    """``js.compile_step``: the control loop's own u_d sample passed as plain floats."""
-    step = js.compile_step(scaler)
+def time_compile_step(scaler: js.Scaler, steps: int, loop: bool = True) -> tuple[float, float, int]:
+    """``js.compile_step`` (``loop=False``: without its one-trip loop): the control loop's
+    own u_d sample passed as plain floats. Also returns the entry's kernel count."""
+    step = CompiledStep(scaler, js.scaler_init(scaler), loop=loop)
     u_end = float(scaler.path.u_end)
 
     def call(state, k):
         return step(state, online_reference(k, u_end))
 
-    return _loop(scaler, steps, call)
+    return (*_loop(scaler, steps, call), entry_kernels(step.compiled.as_text()))
 
 
 def time_k(scaler: js.Scaler, steps: int, k: int) -> float:
@@ -170,26 +196,80 @@ def main() -> None:
     ap.add_argument("--k", type=int, default=10)
     ap.add_argument("--lookaheads", type=int, nargs="*", default=[0, 16])
     ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
+    ap.add_argument("--variants", nargs="*", default=["jit", "aot", "compile_step", "compile_step-noloop"],
+                    choices=["jit", "aot", "compile_step", "compile_step-noloop"])
+    ap.add_argument("--sync", action="store_true", help="jax_cpu_enable_async_dispatch off")
+    ap.add_argument("--small-loops", action="store_true", help="XLA:CPU's small-while-loop threshold high")
+    ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--plot", help="write a latency histogram PNG here (matplotlib)")
     a = ap.parse_args()
+    if a.sync:  # before the first computation creates the CPU client
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, XLA_FLAGS={os.environ.get('XLA_FLAGS')!r}, "
-          f"{a.steps} steps")
+          f"async dispatch {'off' if a.sync else 'on'}, {a.steps} steps")
     med, p99 = time_noop(a.steps)
     print(f"noop jitted call: median {med:.1f} µs, p99 {p99:.1f} µs")
-    print("| robot | dynamics | look-ahead | variant | median µs | p99 µs |")
-    print("|---|---|---|---|---|---|")
+    rows = [{"robot": "-", "dynamics": "-", "lookahead": None, "variant": "noop", "median_us": med, "p99_us": p99}]
+    print("| robot | dynamics | look-ahead | variant | median µs | p99 µs | kernels |")
+    print("|---|---|---|---|---|---|---|")
+    fns = {"jit": time_jit, "aot": time_aot, "compile_step": time_compile_step,
+           "compile_step-noloop": lambda sc, n: time_compile_step(sc, n, loop=False)}
+
+    def record(name, dyn, la, variant, med, p99, kernels=None):
+        print(f"| {name} | {dyn} | {la} | {variant} | {med:.1f} | {p99 if p99 is None else f'{p99:.1f}'} | "
+              f"{'—' if kernels is None else kernels} |", flush=True)
+        rows.append({"robot": name, "dynamics": dyn, "lookahead": la, "variant": variant, "median_us": med,
+                     "p99_us": p99, "kernels": kernels})
+
     for name in a.robots:
         for dyn in a.dynamics:
             for la in a.lookaheads:
                 sc = problem(name, la, dyn)
-                for variant, fn in (("jit", time_jit), ("aot", time_aot), ("js.compile_step", time_compile_step)):
-                    med, p99 = fn(sc, a.steps)
-                    print(f"| {name} | {dyn} | {la} | {variant} | {med:.1f} | {p99:.1f} |", flush=True)
-                print(f"| {name} | {dyn} | {la} | {a.k} per call (per step) | {time_k(sc, a.steps, a.k):.1f} | — |",
-                      flush=True)
+                for variant in a.variants:
+                    res = fns[variant](sc, a.steps)
+                    record(name, dyn, la, variant, *res)
+                    RAW[f"{name}/{dyn}/la{la}/{variant}"] = stats.last.tolist()
+                if a.k > 0:
+                    record(name, dyn, la, f"{a.k} per call (per step)", time_k(sc, a.steps, a.k), None)
         r = time_ruckig(sc.path(0.0).shape[0], a.steps, sc.limits)
         if r is not None:
             n = sc.path(0.0).shape[0]
-            print(f"| {name} | — | — | Ruckig {n} DOF update | {r[0]:.1f} | {r[1]:.1f} |", flush=True)
+            record(name, "—", None, f"Ruckig {n} DOF update", *r)
+            RAW[f"{name}/ruckig"] = stats.last.tolist()
+    if a.json:
+        from jaxscale.testing.results import write_result
+
+        write_result(a.json, "benchmarks/step_latency.py", sys.argv[1:], {"rows": rows, "raw_us": RAW},
+                     extra={"async_dispatch": not a.sync})
+    if a.plot:
+        plot(a.plot, RAW)
+
+
+def plot(path: str, raw: dict[str, list[float]]) -> None:
+    """Histogram of each robot's ``js.compile_step`` latencies next to Ruckig's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    robots = sorted({k.split("/")[0] for k in raw})
+    fig, axes = plt.subplots(len(robots), 1, figsize=(7, 2.6 * len(robots)), squeeze=False)
+    for ax, robot in zip(axes[:, 0], robots, strict=True):
+        for key, lat in raw.items():
+            if key.startswith(robot + "/") and (key.endswith("/compile_step") or key.endswith("/ruckig")):
+                lat = np.asarray(lat)
+                label = key.split("/", 1)[1].replace("/compile_step", " js.compile_step")
+                ax.hist(lat, bins=np.geomspace(max(lat.min(), 0.5), lat.max() * 1.01, 80), histtype="step",
+                        label=f"{label} (median {np.median(lat):.0f} µs)")
+        ax.axvline(50, color="k", ls=":", lw=0.8)
+        ax.axvline(200, color="k", ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"{robot}: per-call latency (targets: 50 µs median, 200 µs p99)")
+        ax.set_xlabel("µs")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 if __name__ == "__main__":

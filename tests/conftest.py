@@ -1,3 +1,5 @@
+import os
+
 from jaxscale._util.env import set_default_xla_flags  # noqa: E402
 
 # The tests compile many large programs and run each of them briefly. With LLVM's
@@ -7,6 +9,9 @@ from jaxscale._util.env import set_default_xla_flags  # noqa: E402
 # XLA_FLAGS replaces this (e.g. XLA_FLAGS=--xla_cpu_use_fusion_emitters=false tests the
 # shipped setting).
 set_default_xla_flags("--xla_backend_optimization_level=0")
+# The command line turns on JAX's persistent compilation cache; the tests call it in this
+# process and must not write to the user's cache (tests/util/test_env.py tests the choice).
+os.environ.setdefault("JAXSCALE_CACHE_DIR", "off")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -32,6 +32,24 @@ def set_default_xla_flags(extra: str = "") -> None:
         os.environ.setdefault("XLA_FLAGS", flags)
 
 
+def compilation_cache_dir(environ=None) -> str | None:
+    """Where the command line keeps JAX's persistent compilation cache, or None for none.
+
+    ``JAXSCALE_CACHE_DIR`` names the folder (empty or ``off``: no cache); else JAX's own
+    ``JAX_COMPILATION_CACHE_DIR`` is left to JAX; else ``$XDG_CACHE_HOME/jaxscale/xla``
+    (``~/.cache/jaxscale/xla``). A second call with the same shapes then loads its
+    programs instead of compiling them.
+    """
+    env = os.environ if environ is None else environ
+    if "JAXSCALE_CACHE_DIR" in env:
+        v = env["JAXSCALE_CACHE_DIR"].strip()
+        return None if v.lower() in ("", "off", "0", "none") else os.path.expanduser(v)
+    if env.get("JAX_COMPILATION_CACHE_DIR"):
+        return None  # JAX reads its own variable
+    base = env.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "jaxscale", "xla")
+
+
 if __name__ == "__main__":  # `python jaxscale/_env.py EXTRA...`: the XLA_FLAGS value it would set (for shell scripts)
     import sys
 

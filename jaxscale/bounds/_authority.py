@@ -78,7 +78,7 @@ def jerk_authority(scaler: Config, pt: Point, report: BoundsReport) -> BoundsRep
     hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
     binding = tag(report.binding, "ddu_min", lo_new != b.ddu_min, k_lo, j_lo)
     binding = tag(binding, "ddu_max", hi_new != b.ddu_max, k_hi, j_hi)
-    empty = report.empty.at[..., 1].set(report.empty[..., 1] | (lo_new > hi_new))
+    empty = report.empty | ((jnp.arange(3) == 1) & (lo_new > hi_new)[..., None])  # the acceleration level
     return report._replace(bounds=b._replace(ddu_min=lo_new, ddu_max=hi_new), binding=binding, empty=empty)
 
 

@@ -178,7 +178,9 @@ def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tup
     w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(jax.tree.map(inner, d_all), jax.tree.map(inner, st_all))
     u_ramp = inner(u_ramp)
     if watch is not None:
-        w_ramp, r_empty = w_ramp[:-1], r_empty.at[-1].set(r_empty[-1] | ~live)
+        # the watch point's flag (the last along axis 0) joins ~live: a select, not a scatter
+        last = jnp.arange(r_empty.shape[0]).reshape((-1,) + (1,) * (r_empty.ndim - 1)) == r_empty.shape[0] - 1
+        w_ramp, r_empty = w_ramp[:-1], r_empty | (last & ~live)
     w_ramp = jnp.min(w_ramp)
     rj = report.ramp_jerk
     inside = jnp.max(jnp.where(r_jerk.empty, -jnp.inf, r_jerk.lo))

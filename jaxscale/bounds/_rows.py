@@ -152,9 +152,12 @@ def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) ->
 def tag(binding: Binding, bound: str, where, kind, joint) -> Binding:
     """Binding with ``bound`` (a field of :class:`Bounds`: ``"du_max"``, ...) set to
     (kind, joint) where ``where``."""
-    i = Bounds._fields.index(bound)
-    return Binding(binding.kind.at[..., i].set(jnp.where(where, kind, binding.kind[..., i])),
-                   binding.joint.at[..., i].set(jnp.where(where, joint, binding.joint[..., i])))
+    # a select on a one-hot column, not a scatter: XLA:CPU keeps a step without scatters in
+    # one kernel (jaxscale.scaler._online)
+    col = jnp.arange(len(Bounds._fields)) == Bounds._fields.index(bound)
+    sel = col & jnp.asarray(where)[..., None]
+    return Binding(jnp.where(sel, jnp.asarray(kind, binding.kind.dtype)[..., None], binding.kind),
+                   jnp.where(sel, jnp.asarray(joint, binding.joint.dtype)[..., None], binding.joint))
 
 
 def lower_du_max(report: BoundsReport, v, kind) -> BoundsReport:

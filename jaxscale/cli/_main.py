@@ -10,12 +10,17 @@ import time
 def _setup_jax() -> None:
     # Measured on a 2-core CPU: XLA:CPU's fusion emitters make small unbatched kernels
     # ~100x slower to run; the classic emitters are the better default for this workload.
-    from .._util.env import set_default_xla_flags
+    from .._util.env import compilation_cache_dir, set_default_xla_flags
 
     set_default_xla_flags()
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    # The persistent compilation cache: a second run with the same shapes loads its
+    # programs (JAXSCALE_CACHE_DIR moves it, or turns it off with "off").
+    cache = compilation_cache_dir()
+    if cache is not None:
+        jax.config.update("jax_compilation_cache_dir", cache)
 
 
 def _demo(args: argparse.Namespace) -> int:

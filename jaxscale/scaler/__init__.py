@@ -1,6 +1,7 @@
 """The online scaler (paper Fig. 2): bounds estimator → filter → path generator, one control
 period per :func:`scaler_step`; :func:`scale` scans it over a horizon."""
 
+from ._online import CompiledStep, compile_step
 from ._scaler import (
     Sample,
     Scaler,
@@ -8,7 +9,6 @@ from ._scaler import (
     Torques,
     Trajectory,
     advance_clock,
-    compile_step,
     scale,
     scaler_init,
     scaler_step,
@@ -17,6 +17,7 @@ from ._scaler import (
 from ._validate import check_scaler
 
 __all__ = [
+    "CompiledStep",
     "Sample",
     "Scaler",
     "ScalerState",

@@ -207,7 +207,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # 1.1e-3 and a q⃛ excess of 3.9e-3 of the range, using the rate only while u̇ is above R⁺
     # gave the q̇ excess back at 2.458 s).
     nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate, ramp_jerk=cast(report.ramp_jerk))
-    watch = state.watch if report.watch is None else report.watch
+    watch = state.watch if report.watch is None else jnp.asarray(report.watch, fs.u.dtype)
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
@@ -248,26 +248,6 @@ class Trajectory(NamedTuple):
     traversal_time: Array  # first t at which u reached u_end (inf if never)
     any_empty: Array  # some bound interval was empty somewhere
     any_bad: Array  # some sample had a non-finite reference or bound (Sample.bad)
-
-
-def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=None):
-    """:func:`scaler_step` for a control loop: the scaler checked once and closed over, the
-    step compiled ahead of time (``jax.jit(...).lower(...).compile()``).
-
-    Returns ``step(state, reference)`` (or ``step(state, reference, measurement)`` when an
-    example ``measurement`` is given) → (next state, :class:`Sample`). A call neither
-    flattens the scaler's pytree nor looks up a jit cache: 1.7× (7-DOF arm) to 3.1× (RP
-    robot) faster per call than ``jax.jit(scaler_step)(scaler, state, reference)`` on a
-    2-core CPU (docs/benchmarks.md, "Online step latency"). ``state`` is the example the
-    program is compiled for (default ``scaler_init(scaler)``; pass
-    ``scaler_init(scaler, jnp.float32(0))`` for float32); later states must have its dtypes,
-    and ``reference`` is a :class:`Reference` of scalars (Python or NumPy floats, or arrays).
-    """
-    check_scaler(scaler)
-    state = scaler_init(scaler) if state is None else state
-    ref = Reference(*(jnp.zeros((), state.filter.u.dtype) for _ in range(4)))
-    args = (state, ref) if measurement is None else (state, ref, measurement)
-    return jax.jit(lambda s, r, *m: scaler_step(scaler, s, r, *m)).lower(*args).compile()
 
 
 def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:

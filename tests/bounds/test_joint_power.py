@@ -33,6 +33,7 @@ def test_power_rows_are_the_model_torque_times_the_joint_velocity():
         np.testing.assert_allclose(row.c * ddu + row.d, power, rtol=1e-10, atol=1e-10)
 
 
+@pytest.mark.slow  # ~70 s; CI keeps the rows' check against the inverse dynamics
 def test_a_scaled_trajectory_keeps_the_power_limit():
     src = js.bounds.JointPowerSource(js.limit(-P_MAX, P_MAX))
     lim = js.JointLimits(qd=js.limit([-2.5, -2.5], [2.5, 2.5]), qdd=js.limit([-30.0, -30.0], [30.0, 30.0]),

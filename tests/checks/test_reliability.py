@@ -224,6 +224,7 @@ def test_check_trajectory_under_jit_and_vmap_names_the_run(consistent):
 
 # --- precision -------------------------------------------------------------------------
 
+@pytest.mark.slow  # ~400 s of compilation on 2 cores; CI keeps test_scaler's float32 run and float64 gradient
 def test_float32_and_float64_bounds_and_gradients():
     def run(dtype, psi):
         c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype), t)  # noqa: E731

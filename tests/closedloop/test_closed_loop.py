@@ -62,6 +62,7 @@ def test_saturation_rate_limits_then_clips():
     np.testing.assert_allclose(np.asarray(out), [25.0, -5.0])
 
 
+@pytest.mark.slow  # ~50 s of compilation
 def test_rk4_substeps_converge():
     tau = jnp.asarray([3.0, -2.0])
     st = js.closedloop.plant_init(js.Plant(RP), jnp.asarray([0.1, 0.5]), jnp.asarray([1.0, 0.2]))
@@ -113,13 +114,18 @@ def test_distance_to_curve_of_the_ellipse():
     assert float(dist) == pytest.approx(0.01, rel=1e-6)
 
 
+class _Runs(dict):
+    """The paper's scenarios, each simulated when a test first asks for it."""
+
+    def __missing__(self, name):
+        cl, law, n = js.paper.paper_scenario(name)
+        self[name] = jax.tree.map(np.asarray, SIM(cl, law, n, None, True))
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def runs():
-    out = {}
-    for name in js.paper.SCENARIOS:
-        cl, law, n = js.paper.paper_scenario(name)
-        out[name] = jax.tree.map(np.asarray, SIM(cl, law, n, None, True))
-    return out
+    return _Runs()
 
 
 def test_scenario_c_full_scaler_meets_every_limit_in_closed_loop(runs):
@@ -135,6 +141,7 @@ def test_scenario_c_full_scaler_meets_every_limit_in_closed_loop(runs):
     assert np.max(np.abs(np.diff(sig.tau_cmd, axis=0))) < 300 * 1e-3 * 1.001  # continuous torques
 
 
+@pytest.mark.slow  # ~100 s of compilation per scenario; CI runs scenario (c)
 def test_scenario_a_direct_time_law_saturates_with_a_large_error(runs):
     sig, m = runs["direct"]
     # measured 9.20e-3 m while u_d moves (the paper: 8.557e-3 m; 9.53e-3 before the clock was a
@@ -144,6 +151,7 @@ def test_scenario_a_direct_time_law_saturates_with_a_large_error(runs):
     assert np.max(np.abs(np.diff(sig.tau_cmd, axis=0))) > 10.0  # torque jumps at the time law's kinks
 
 
+@pytest.mark.slow  # ~100 s of compilation per scenario; CI runs scenario (c)
 def test_scenario_b_torque_only_scaler_gives_bang_bang_torques(runs):
     sig, m = runs["gf_only"]
     assert float(m.viol_tau) < 1e-4 and int(m.clipped) == 0  # measured 4.5e-5
@@ -152,6 +160,7 @@ def test_scenario_b_torque_only_scaler_gives_bang_bang_torques(runs):
     assert np.max(sig.error_curve[moving]) < 4.698e-4 * 2
 
 
+@pytest.mark.slow  # ~100 s of compilation per scenario; CI runs scenario (c)
 def test_scenarios_d_e_uncertain_model_and_noise(runs):
     _, md = runs["uncertain"]
     _, me = runs["noise"]
@@ -163,6 +172,7 @@ def test_scenarios_d_e_uncertain_model_and_noise(runs):
     assert float(me.error_curve) < 1.5 * float(md.error_curve)
 
 
+@pytest.mark.slow  # ~200 s of compilation; CI keeps the Monte-Carlo study's batched runs (tests/studies)
 def test_simulate_vmaps_over_gains_and_noise_keys_and_metrics_need_no_recording():
     """Sample 0 (gains 1.0, key 0, batched, ``record=False``: metrics accumulated in the
     scan's carry) equals the unbatched run that recorded every signal. The noise scenario

@@ -178,6 +178,7 @@ def _recheck(m, tr):
     return s, n, pos, v, tool, joint
 
 
+@pytest.mark.slow  # ~170 s for the two runs of the fixture
 def test_tool_line_without_lookahead_overshoots_the_falling_joint_velocity_bound(rp, rp_line_runs):
     """Approaching joint 1's axis, R⁺ = 3/|θ₁'| falls faster than the filter, braking within
     its acceleration and jerk bounds, can follow: θ̇₁ goes over its limit (the paper's scaler
@@ -188,6 +189,7 @@ def test_tool_line_without_lookahead_overshoots_the_falling_joint_velocity_bound
     assert max(tool) < 1e-4
 
 
+@pytest.mark.slow  # ~90 s after the fixture's runs; CI keeps test_with_tool_limits_a_joint_space_path
 def test_scaled_tool_line_meets_tool_and_joint_limits_near_the_singularity(rp, rp_line, rp_line_runs):
     """With the look-ahead: near joint 1's axis θ̇₁ = v/r would need 5 rad/s at the tool limit
     (3 allowed); the joint limit takes over and the tool slows down, on the path. Re-checked

@@ -44,6 +44,7 @@ def test_panda_inverse_dynamics_and_torque_rate_match_c_api():
         np.testing.assert_allclose(np.asarray(dtau), fd, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow  # ~350 s on 2 cores; the 7-DOF property suite covers the same limits at scale
 def test_panda_random_splines_all_five_limits():
     rng = np.random.default_rng(0)
     paths = [js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7))) for _ in range(3)]
@@ -89,6 +90,7 @@ def test_panda_random_splines_all_five_limits():
     print("traversal times", T, "velocity ratio", ratio(s.dq, LIMITS.qd)[ok])
 
 
+@pytest.mark.slow  # ~100 s; CI compares with TOPP-RA on the RP robot (benchmarks/toppra_compare.py)
 def test_panda_minimum_time_with_jerk_not_binding_keeps_q_dd_near_toppra():
     """toppra_compare's Panda spline 1 (the second path above), q̇ and q̈ limits, the jerk
     limit at 100× (not binding), u_d = u_end from t = 0: the benchmark's scaler and outside

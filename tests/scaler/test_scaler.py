@@ -56,6 +56,7 @@ def _spline_batch(n_paths, seed=0):
     return js.stack_paths([js.spline_path(w) for w in ws])
 
 
+@pytest.mark.slow  # ~70 s; CI keeps test_vmap_over_limits_and_time_laws
 def test_vmap_over_paths_equals_loop():
     lim = js.JointLimits(qd=js.limit([-1.0, -1.0], [1.0, 1.0]), qdd=js.limit([-3.0, -3.0], [3.0, 3.0]),
                          qddd=js.limit([-30.0, -30.0], [30.0, 30.0]))
@@ -140,8 +141,27 @@ def test_online_step_matches_scale():
         if k % 50 == 0:
             assert float(smp.u) == pytest.approx(float(tr.samples.u[k]), abs=1e-12)
             assert float(smp.dddu) == pytest.approx(float(tr.samples.dddu[k]), abs=1e-9)
-    with pytest.raises(TypeError, match="s.t"):  # a state of another dtype than compiled for
+    # the state it returned is passed back unpacked; a copy of it is packed: the same step
+    ref = js.Reference(0.5, 1.0, 0.0)
+    copy = jax.tree.map(jnp.asarray, st)
+    a, b = fast(st, ref), fast(copy, ref)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+        assert isinstance(x, np.ndarray) and x.dtype == np.asarray(y).dtype
+        np.testing.assert_array_equal(x, y)
+    with pytest.raises(TypeError, match="measurement"):
+        fast(st, ref, object())
+    with pytest.raises(TypeError, match=r"state\.t: compiled for float64"):  # a state of another dtype
         fast(js.scaler_init(sc, jnp.float32(0.0)), js.Reference(0.0, 0.0, 0.0))
+
+
+def test_working_precision_is_the_start_points_with_the_lookahead():
+    """A float64 scaler started from a float32 u0 runs in float32 (the filter state's dtype):
+    the look-ahead's watch point is carried in it too (it was float64, and the scan's carry
+    changed dtype). Traced only: the carry's dtypes are fixed at trace time."""
+    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, lookahead_points=4,
+                   robot=js.load_robot("rp"))
+    tr = jax.eval_shape(lambda u0: js.scale(sc, js.constant_speed(1.0), 20, u0), jnp.float32(0.0))
+    assert tr.samples.u.dtype == jnp.float32 and tr.samples.du.dtype == jnp.float32
 
 
 def test_float32_scale_runs_and_meets_limits():

@@ -56,6 +56,7 @@ def test_psi_adapted_over_executions_meets_the_limits(path3):
     assert np.isfinite(float(tr.traversal_time))
 
 
+@pytest.mark.slow  # ~50 s; CI keeps the ψ adaptation over executions
 def test_local_mechanism_with_lookahead_meets_the_limits_at_psi_one_and_saves_time(path3):
     base, off = path3
     ahead = dataclasses.replace(base, lookahead_points=16)

@@ -23,6 +23,7 @@ def study_run():
     return js.studies.run_study(STUDY, shard=False)
 
 
+@pytest.mark.slow  # ~60 s of single runs after the study's
 def test_study_samples_equal_single_simulate_calls(study_run):
     draws, metrics = study_run
     single = jax.jit(lambda d: js.studies.run_sample(STUDY, d))
@@ -142,6 +143,7 @@ def _sharded(tmp_path, study_run, what):
     np.testing.assert_allclose(sharded, np.stack([m.error_curve, m.viol_taud, m.traversal_time]), rtol=1e-8, atol=1e-12)
 
 
+@pytest.mark.slow  # ~120 s in a subprocess with four host devices
 def test_sharded_over_four_host_devices_equals_unsharded(tmp_path, study_run):
     """run_study and scale_batch on 4 host devices (a fresh process: the device count is set
     before jax starts)."""

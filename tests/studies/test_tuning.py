@@ -46,6 +46,7 @@ def _check_gradient(value, theta, grad, h=1e-4):
         assert g == pytest.approx(fd, rel=2e-3, abs=1e-7), name
 
 
+@pytest.mark.slow  # ~220 s (12 gradient evaluations); CI keeps the tuning run that lowers the held-out objective
 def test_tuning_gradient_matches_central_differences(light):
     base, law, train, _ = light
     theta = js.studies.initial_params()

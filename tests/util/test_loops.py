@@ -50,6 +50,7 @@ def test_by_platform_traces_one_variant_where_only_the_cpu_can_lower(monkeypatch
     assert "platform_index" in text and text.count("scan[") == 1 and text.count("mul") == 9, text
 
 
+@pytest.mark.slow  # ~120 s: the GPU's loop form traced on the CPU
 def test_scaler_trajectory_is_the_same_with_unrolled_loops():
     """The whole RP scaler (kinematic rows, feasibility bound, look-ahead): the filter's
     ramp-length search stops early when rolled and runs all its rounds when unrolled; the

@@ -1,0 +1,185 @@
+"""The online step of a control loop: :func:`scaler_step` compiled once, called with flat arrays.
+
+A call of a compiled JAX program from Python costs per argument and per result leaf; the
+step's state and sample are ~50 leaves. :class:`CompiledStep` packs them: one flat input
+vector (state, reference, measurement) and one flat output vector (next state, sample),
+split into NumPy views on the host. The state a call returned is passed back without
+packing it again (its flat vector is kept).
+
+Latency of a call also depends on how the CPU client runs a program: by default a program
+above a small cost estimate runs on a worker thread (a thread switch per call). A control
+loop that owns its process can run programs inline, before JAX's first computation:
+``jax.config.update("jax_cpu_enable_async_dispatch", False)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..timelaw import Reference
+from ._scaler import Scaler, ScalerState, scaler_init, scaler_step
+from ._validate import check_scaler
+
+
+class _Leaf(NamedTuple):
+    """Where a pytree leaf lies in a flat vector: offset, size, shape and its own dtype."""
+
+    offset: int
+    size: int
+    shape: tuple
+    dtype: np.dtype
+
+
+def _layout(leaves, offset: int = 0) -> tuple[list[_Leaf], int]:
+    """The leaves' places in a flat vector from ``offset``; and the offset after the last."""
+    out = []
+    for x in leaves:
+        shape = tuple(np.shape(x))
+        n = int(np.prod(shape, dtype=int))
+        out.append(_Leaf(offset, n, shape, np.dtype(jnp.result_type(x))))
+        offset += n
+    return out, offset
+
+
+def _unpack(x, layout: list[_Leaf], xp):
+    """The leaves of ``layout`` cut from the flat vector ``x`` (``xp``: jnp in the program,
+    np on the host, where float leaves of the flat dtype are views)."""
+    out = []
+    for leaf in layout:
+        v = x[leaf.offset:leaf.offset + leaf.size].reshape(leaf.shape)
+        if leaf.dtype == np.bool_:
+            v = xp.asarray(v != 0)  # (NumPy makes a 0-d comparison a scalar)
+        elif leaf.dtype != x.dtype:
+            v = v.astype(leaf.dtype)
+        out.append(v)
+    return out
+
+
+class CompiledStep:
+    """``step(state, reference[, measurement]) → (next state, Sample)``: :func:`scaler_step`
+    with the scaler closed over, compiled ahead of time for one state's shapes and dtypes.
+
+    The results are NumPy arrays (already computed: nothing to block on). ``compiled`` is
+    the JAX executable (``compiled.as_text()``: its optimised HLO); ``flat_dtype`` the dtype
+    of its one input and one output vector. ``loop=False`` compiles the step without the
+    one-trip while loop around it (for comparisons).
+    """
+
+    def __init__(self, scaler: Scaler, state: ScalerState, measurement=None, loop: bool = True):
+        check_scaler(scaler)
+        dtype = np.dtype(jnp.result_type(state.filter.u))
+        self.flat_dtype = dtype
+        s_leaves, self._s_tree = jax.tree.flatten(state)
+        self._s_layout, n_s = _layout(s_leaves)
+        self._n_state = n_s
+        self._has_measurement = measurement is not None
+        if measurement is not None:
+            m_leaves, self._m_tree = jax.tree.flatten(measurement)
+            self._m_layout, n_in = _layout(m_leaves, n_s + 4)
+        else:
+            self._m_tree, self._m_layout, n_in = None, [], n_s + 4
+        self._n_in = n_in
+        ex_ref = Reference(*(jnp.zeros((), dtype) for _ in range(4)))
+        args = (state, ex_ref) if measurement is None else (state, ex_ref, measurement)
+        next_state, sample = jax.eval_shape(lambda s, r, *m: scaler_step(scaler, s, r, *m), *args)
+        if jax.tree.structure(next_state) != self._s_tree:
+            raise TypeError("state: scaler_step returns a state of another structure than the example")
+        o_leaves, self._o_tree = jax.tree.flatten((next_state, sample))
+        self._o_layout, _ = _layout(o_leaves)
+        for a, b in zip(self._s_layout, self._o_layout[:len(self._s_layout)], strict=True):
+            if a.shape != b.shape or a.dtype != b.dtype:
+                raise TypeError(f"state: compiled for leaves {a.shape} {a.dtype}, the step returns {b.shape} {b.dtype}")
+        s_tree, m_tree, s_layout, m_layout = self._s_tree, self._m_tree, self._s_layout, self._m_layout
+
+        n_out = self._o_layout[-1].offset + self._o_layout[-1].size
+
+        def flat_step(xs, x):
+            s = jax.tree.unflatten(s_tree, _unpack(xs, s_layout, jnp))
+            ref = Reference(*(x[n_s + i] for i in range(4)))
+            m = () if m_tree is None else (jax.tree.unflatten(m_tree, _unpack(x, m_layout, jnp)),)
+            out = jax.tree.leaves(scaler_step(scaler, s, ref, *m))
+            return jnp.concatenate([jnp.ravel(v).astype(dtype) for v in out])
+
+        def program(x):
+            # The step inside a while loop whose trip count (1) is read at run time, the state
+            # carried: XLA:CPU can then emit the whole step as one kernel (a "small" while
+            # loop, below its byte threshold) instead of a sequence of ~10² kernels.
+            def body(c):
+                i, xs, _ = c
+                out = flat_step(xs, x)
+                return i + 1, out[:n_s], out
+
+            if not loop:  # the step as it is (for comparisons)
+                return flat_step(x[:n_s], x)
+            trips = x[n_in].astype(jnp.int32)
+            init = (jnp.int32(0), x[:n_s], jnp.zeros(n_out, dtype))
+            return jax.lax.while_loop(lambda c: c[0] < trips, body, init)[2]
+
+        self.compiled = jax.jit(program).lower(jax.ShapeDtypeStruct((n_in + 1,), dtype)).compile()
+        self._last: tuple[Any, np.ndarray] | None = None  # (state returned last, its flat vector)
+
+    def _pack_state(self, state) -> np.ndarray:
+        if self._last is not None and state is self._last[0]:
+            return self._last[1]
+        leaves = jax.tree.leaves(state)
+        if len(leaves) != len(self._s_layout):
+            raise TypeError(f"state: {len(leaves)} leaves, compiled for {len(self._s_layout)}")
+        names = _leaf_names(state)
+        parts = []
+        for name, x, leaf in zip(names, leaves, self._s_layout, strict=True):
+            x = np.asarray(x)
+            if x.shape != leaf.shape or x.dtype != leaf.dtype:
+                raise TypeError(f"state{name}: compiled for {leaf.dtype}{list(leaf.shape)}, "
+                                f"got {x.dtype}{list(x.shape)}")
+            parts.append(x.reshape(-1))
+        return np.concatenate(parts).astype(self.flat_dtype, copy=False)
+
+    def __call__(self, state: ScalerState, reference: Reference, measurement=None):
+        if (measurement is not None) != self._has_measurement:
+            raise TypeError("measurement: " + ("required: compiled with one" if self._has_measurement
+                                               else "this step was compiled without one"))
+        x = np.empty(self._n_in + 1, self.flat_dtype)
+        x[-1] = 1.0  # the program's trip count
+        n_s = self._n_state
+        x[:n_s] = self._pack_state(state)
+        ref = tuple(reference)
+        x[n_s:n_s + len(ref)] = ref
+        x[n_s + len(ref):n_s + 4] = 0.0
+        if measurement is not None:
+            for v, leaf in zip(jax.tree.leaves(measurement), self._m_layout, strict=True):
+                x[leaf.offset:leaf.offset + leaf.size] = np.ravel(v)
+        out = np.asarray(self.compiled(x))
+        next_state, sample = jax.tree.unflatten(self._o_tree, _unpack(out, self._o_layout, np))
+        self._last = (next_state, out[:n_s])
+        return next_state, sample
+
+
+def _leaf_names(tree) -> list[str]:
+    """``.filter.u``-style names of a pytree's leaves (for error messages)."""
+    paths, _ = jax.tree_util.tree_flatten_with_path(tree)
+    return [jax.tree_util.keystr(p) for p, _ in paths]
+
+
+def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=None) -> CompiledStep:
+    """:func:`scaler_step` for a control loop: the scaler checked once and closed over, the
+    step compiled ahead of time, called with one flat input and one flat output vector.
+
+    Args:
+      scaler: the configuration.
+      state: the example the program is compiled for (default ``scaler_init(scaler)``;
+        ``scaler_init(scaler, jnp.float32(0))`` for float32); later states must have its
+        shapes and dtypes (a :class:`TypeError` names the leaf that does not).
+      measurement: an example measurement for controller mode (then
+        ``step(state, reference, measurement)``).
+
+    Returns:
+      :class:`CompiledStep`: ``step(state, reference[, measurement])`` → (next state,
+      :class:`Sample`) as NumPy arrays; ``reference`` a :class:`Reference` of floats.
+    """
+    check_scaler(scaler)
+    state = scaler_init(scaler) if state is None else state
+    return CompiledStep(scaler, state, measurement)
