@@ -59,6 +59,7 @@ def problem(name: str, lookahead: int, dynamics: str = "rnea") -> js.Scaler:
 
 
 RAW: dict[str, list[float]] = {}  # variant label → latencies in µs (for --json / --plot)
+ONE_KERNEL: dict[bool, bool] = {}  # compile_step's loop → whether XLA:CPU emitted the step as one call
 
 
 def stats(ns: list[int]) -> tuple[float, float]:
@@ -127,7 +128,10 @@ def time_compile_step(scaler: js.Scaler, steps: int, loop: bool = True) -> tuple
     def call(state, k):
         return step(state, online_reference(k, u_end))
 
-    return (*_loop(scaler, steps, call), entry_kernels(step.compiled.as_text()))
+    hlo = step.compiled.as_text()
+    entry = hlo[hlo.index("ENTRY"):]
+    ONE_KERNEL[loop] = "xla_cpu_small_call" in entry[:entry.index("\n}")]
+    return (*_loop(scaler, steps, call), entry_kernels(hlo))
 
 
 def time_k(scaler: js.Scaler, steps: int, k: int) -> float:
@@ -228,6 +232,8 @@ def main() -> None:
                 for variant in a.variants:
                     res = fns[variant](sc, a.steps)
                     record(name, dyn, la, variant, *res)
+                    if variant.startswith("compile_step"):
+                        rows[-1]["one_kernel"] = ONE_KERNEL[variant == "compile_step"]
                     RAW[f"{name}/{dyn}/la{la}/{variant}"] = stats.last.tolist()
                 if a.k > 0:
                     record(name, dyn, la, f"{a.k} per call (per step)", time_k(sc, a.steps, a.k), None)

@@ -261,6 +261,7 @@ def test_curve_targets_beyond_the_window_are_grouped_conservatively():
     assert np.asarray(_curve_targets(sc, jnp.asarray(0.2), jnp.asarray(0.95))[3])[_CURVE_WINDOW:].sum() >= 10
 
 
+@pytest.mark.slow  # ~100 s; the recorded property cases in CI run with the velocity curve
 def test_velocity_curve_lets_the_lookahead_brake_for_a_narrow_dip():
     """R⁺ dips from 1 to 0.09 within ~0.0004 of u = 0.5, a fifth of a cell of the 512-point
     velocity curve. With one sample per cell the dip falls between the samples, and the

@@ -98,6 +98,7 @@ THESIS_THRESHOLDS = {"jerk_margin": 0.05, "feasibility_margin": 0.02, "lookahead
                      "lookahead_points": 16}
 
 
+@pytest.mark.slow  # ~50 s per path; CI keeps the ψ adaptation over executions
 @pytest.mark.parametrize("name, psi", [("path2", 0.95 * 0.5625), ("path3", 0.95 * 0.266)])
 def test_lookahead_with_the_thesis_thresholds_against_psi_alone(name, psi):
     """ψ at the value adapt_psi converges to (0.95 × the measured edge; the example re-runs the

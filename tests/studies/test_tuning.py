@@ -1,10 +1,10 @@
 """Gradient tuning (issue 5): forward-mode gradient of the batch objective against central
 differences, and a few optax steps lowering the objective on a held-out batch.
 
-In CI the closed loop runs without the velocity look-ahead and every evaluation goes through
-the one compiled value-and-gradient function (compiling the closed loop's forward mode is
-what costs: ~110 s on the 2-core CI machine); the full scenario, look-ahead included, is
-checked against a separately compiled objective in the slow test.
+All three are slow (``--runslow``): compiling the closed loop's forward mode takes minutes
+on 2 cores. The first two run the closed loop without the velocity look-ahead, every
+evaluation through the one compiled value-and-gradient function; the full scenario,
+look-ahead included, is checked against a separately compiled objective.
 """
 
 import dataclasses
@@ -46,7 +46,7 @@ def _check_gradient(value, theta, grad, h=1e-4):
         assert g == pytest.approx(fd, rel=2e-3, abs=1e-7), name
 
 
-@pytest.mark.slow  # ~220 s (12 gradient evaluations); CI keeps the tuning run that lowers the held-out objective
+@pytest.mark.slow  # ~220 s (12 gradient evaluations)
 def test_tuning_gradient_matches_central_differences(light):
     base, law, train, _ = light
     theta = js.studies.initial_params()
@@ -58,6 +58,7 @@ def test_tuning_gradient_matches_central_differences(light):
     _check_gradient(value, theta, grad)
 
 
+@pytest.mark.slow  # ~270 s, mostly compiling the objective's gradient (--runslow)
 def test_tuning_lowers_the_held_out_objective(light):
     base, law, train, held = light
     theta0 = js.studies.initial_params()
