@@ -234,14 +234,14 @@ def main() -> None:
                     record(name, dyn, la, variant, *res)
                     if variant.startswith("compile_step"):
                         rows[-1]["one_kernel"] = ONE_KERNEL[variant == "compile_step"]
-                    RAW[f"{name}/{dyn}/la{la}/{variant}"] = stats.last.tolist()
+                    RAW[f"{name}/{dyn}/la{la}/{variant}"] = np.round(stats.last, 2).tolist()
                 if a.k > 0:
                     record(name, dyn, la, f"{a.k} per call (per step)", time_k(sc, a.steps, a.k), None)
         r = time_ruckig(sc.path(0.0).shape[0], a.steps, sc.limits)
         if r is not None:
             n = sc.path(0.0).shape[0]
             record(name, "—", None, f"Ruckig {n} DOF update", *r)
-            RAW[f"{name}/ruckig"] = stats.last.tolist()
+            RAW[f"{name}/ruckig"] = np.round(stats.last, 3).tolist()
     if a.json:
         from jaxscale.testing.results import write_result
 

@@ -246,6 +246,7 @@ def test_panda_line_near_the_shoulder_singularity_and_circle():
             assert r["slowest_speed_mps"] < 0.15 and r["du_max_binding"].get("velocity", 0) > 100
 
 
+@pytest.mark.slow  # ~30 s; CI keeps the IK path's derivatives and gradient
 def test_ik_paths_stack_and_vmap(rp, rp_line):
     """Two IK paths of the same kind batch like splines: vmapped derivatives equal single ones."""
     robot, _ = rp
