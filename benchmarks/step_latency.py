@@ -59,7 +59,7 @@ def problem(name: str, lookahead: int, dynamics: str = "rnea") -> js.Scaler:
 
 
 RAW: dict[str, list[float]] = {}  # variant label → latencies in µs (for --json / --plot)
-ONE_KERNEL: dict[bool, bool] = {}  # compile_step's loop → whether XLA:CPU emitted the step as one call
+SMALL_CALLS: dict[bool, int] = {}  # compile_step's loop → loops XLA:CPU emitted as one call each (entry)
 
 
 def stats(ns: list[int]) -> tuple[float, float]:
@@ -130,7 +130,7 @@ def time_compile_step(scaler: js.Scaler, steps: int, loop: bool = True) -> tuple
 
     hlo = step.compiled.as_text()
     entry = hlo[hlo.index("ENTRY"):]
-    ONE_KERNEL[loop] = "xla_cpu_small_call" in entry[:entry.index("\n}")]
+    SMALL_CALLS[loop] = entry[:entry.index("\n}")].count('xla_cpu_small_call="true"')
     return (*_loop(scaler, steps, call), entry_kernels(hlo))
 
 
@@ -233,7 +233,7 @@ def main() -> None:
                     res = fns[variant](sc, a.steps)
                     record(name, dyn, la, variant, *res)
                     if variant.startswith("compile_step"):
-                        rows[-1]["one_kernel"] = ONE_KERNEL[variant == "compile_step"]
+                        rows[-1]["small_calls"] = SMALL_CALLS[variant == "compile_step"]
                     RAW[f"{name}/{dyn}/la{la}/{variant}"] = np.round(stats.last, 2).tolist()
                 if a.k > 0:
                     record(name, dyn, la, f"{a.k} per call (per step)", time_k(sc, a.steps, a.k), None)
