@@ -42,6 +42,7 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
 from jaxscale.scaler import CompiledStep  # noqa: E402
@@ -66,17 +67,6 @@ def stats(ns: list[int]) -> tuple[float, float]:
     a = np.asarray(ns, float) / 1e3
     stats.last = a
     return float(np.median(a)), float(np.percentile(a, 99))
-
-
-def entry_kernels(hlo: str) -> int:
-    """Thunks of a compiled program's entry computation (not parameters, constants, tuples,
-    tuple elements or bitcasts); a loop or a call counts once."""
-    import re
-
-    entry = hlo[hlo.index("ENTRY"):]
-    entry = entry[:entry.index("\n}")]
-    ops = re.findall(r"= \S+ ([\w-]+)\(", entry)
-    return sum(op not in ("parameter", "constant", "tuple", "get-tuple-element", "bitcast") for op in ops)
 
 
 def online_reference(k: int, u_end: float) -> js.Reference:
@@ -131,7 +121,7 @@ def time_compile_step(scaler: js.Scaler, steps: int, loop: bool = True) -> tuple
     hlo = step.compiled.as_text()
     entry = hlo[hlo.index("ENTRY"):]
     SMALL_CALLS[loop] = entry[:entry.index("\n}")].count('xla_cpu_small_call="true"')
-    return (*_loop(scaler, steps, call), entry_kernels(hlo))
+    return (*_loop(scaler, steps, call), count_kernels(hlo))
 
 
 def time_k(scaler: js.Scaler, steps: int, k: int) -> float:

@@ -89,13 +89,11 @@ class CompiledStep:
         if jax.tree.structure(next_state) != self._s_tree:
             raise TypeError("state: scaler_step returns a state of another structure than the example")
         o_leaves, self._o_tree = jax.tree.flatten((next_state, sample))
-        self._o_layout, _ = _layout(o_leaves)
+        self._o_layout, n_out = _layout(o_leaves)
         for a, b in zip(self._s_layout, self._o_layout[:len(self._s_layout)], strict=True):
             if a.shape != b.shape or a.dtype != b.dtype:
                 raise TypeError(f"state: compiled for leaves {a.shape} {a.dtype}, the step returns {b.shape} {b.dtype}")
         s_tree, m_tree, s_layout, m_layout = self._s_tree, self._m_tree, self._s_layout, self._m_layout
-
-        n_out = self._o_layout[-1].offset + self._o_layout[-1].size
 
         def flat_step(xs, x):
             s = jax.tree.unflatten(s_tree, _unpack(xs, s_layout, jnp))
@@ -128,12 +126,11 @@ class CompiledStep:
         leaves = jax.tree.leaves(state)
         if len(leaves) != len(self._s_layout):
             raise TypeError(f"state: {len(leaves)} leaves, compiled for {len(self._s_layout)}")
-        names = _leaf_names(state)
         parts = []
-        for name, x, leaf in zip(names, leaves, self._s_layout, strict=True):
+        for i, (x, leaf) in enumerate(zip(leaves, self._s_layout, strict=True)):
             x = np.asarray(x)
             if x.shape != leaf.shape or x.dtype != leaf.dtype:
-                raise TypeError(f"state{name}: compiled for {leaf.dtype}{list(leaf.shape)}, "
+                raise TypeError(f"state{_leaf_names(state)[i]}: compiled for {leaf.dtype}{list(leaf.shape)}, "
                                 f"got {x.dtype}{list(x.shape)}")
             parts.append(x.reshape(-1))
         return np.concatenate(parts).astype(self.flat_dtype, copy=False)
@@ -180,6 +177,5 @@ def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=N
       :class:`CompiledStep`: ``step(state, reference[, measurement])`` → (next state,
       :class:`Sample`) as NumPy arrays; ``reference`` a :class:`Reference` of floats.
     """
-    check_scaler(scaler)
     state = scaler_init(scaler) if state is None else state
-    return CompiledStep(scaler, state, measurement)
+    return CompiledStep(scaler, state, measurement)  # checks the scaler
