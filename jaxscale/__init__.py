@@ -26,6 +26,7 @@ from .bounds import (
     ToolLimits,
     estimate_bounds,
     limit,
+    model_limits,
     with_velocity_curve,
 )
 from .checks import Event, check_metrics, check_scaler, check_time_law, check_trajectory, diagnose
@@ -120,6 +121,7 @@ __all__ = [
     "ToolLimits",
     "estimate_bounds",
     "limit",
+    "model_limits",
     "with_velocity_curve",
     # filter
     "FilterState",

@@ -20,6 +20,7 @@ from ._joint import JointSource, kinematic_rows
 from ._joint_power import JointPowerSource
 from ._levels import At, Levels
 from ._limits import BIG, JointLimits, Limit, PathLimits, ToolLimits, limit
+from ._model_limits import ModelLimits, model_limits
 from ._path_limits import PathSource
 from ._rows import (
     Binding,
@@ -52,6 +53,7 @@ __all__ = [
     "Kind",
     "Levels",
     "Limit",
+    "ModelLimits",
     "PathLimits",
     "PathSource",
     "Rows",
@@ -66,6 +68,7 @@ __all__ = [
     "intersect",
     "kinematic_rows",
     "limit",
+    "model_limits",
     "rate_at_speed",
     "report_of",
     "resolve_crossed",

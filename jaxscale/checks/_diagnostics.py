@@ -31,12 +31,24 @@ class Event(NamedTuple):
     upper: tuple[str, int]
     gap: float  # max over the run of lower − upper
     action: str
+    joint_names: tuple[str, ...] | None = None  # the model's names for the joint numbers (None: "joint k")
+
+    def joint(self, k: int) -> str:
+        """The name of joint ``k`` as the model gives it (``joint k`` without names)."""
+        if self.joint_names is not None and 0 <= k < len(self.joint_names):
+            return repr(self.joint_names[k])
+        return f"joint {k}"
+
+    def bound_source(self, bound: tuple[str, int]) -> str:
+        """``lower`` or ``upper`` as text: the limit kind and the joint it came from."""
+        kind, k = bound
+        return kind if k < 0 else f"{kind} ({self.joint(k)})"
 
     def __str__(self) -> str:
         lo, hi = _SYMBOL[LEVELS.index(self.level)]
         return (f"{self.level} interval empty ({lo} > {hi} by up to {self.gap:.3g}) for {self.n_samples} samples, "
-                f"t = {self.t_first:.4f} … {self.t_last:.4f} s: {lo} from {self.lower[0]} (joint {self.lower[1]}), "
-                f"{hi} from {self.upper[0]} (joint {self.upper[1]}); {self.action}")
+                f"t = {self.t_first:.4f} … {self.t_last:.4f} s: {lo} from {self.bound_source(self.lower)}, "
+                f"{hi} from {self.bound_source(self.upper)}; {self.action}")
 
 
 def _kind(k: int) -> str:
@@ -46,12 +58,19 @@ def _kind(k: int) -> str:
         return f"kind {int(k)}"
 
 
-def diagnose(trajectory) -> list[Event]:
+def diagnose(trajectory, joint_names=None) -> list[Event]:
     """Events of empty bound intervals in an unbatched :class:`~jaxscale.Trajectory`.
 
-    Samples after u reached the path end are ignored. An empty list: the bounds were
-    consistent at every sample.
+    Samples after u reached the path end are ignored.
+
+    Args:
+      trajectory: the result of :func:`~jaxscale.scale` (or ``scale_to_end``), unbatched.
+      joint_names: the joints' names for the messages, e.g. ``robot.joint_names``
+        (None: ``joint k``, counted from 0).
+    Returns:
+      the events, by time; an empty list: the bounds were consistent at every sample.
     """
+    names = None if joint_names is None else tuple(str(n) for n in joint_names)
     s = trajectory.samples
     empty = np.asarray(s.empty, bool)
     if empty.ndim != 2:
@@ -74,7 +93,7 @@ def diagnose(trajectory) -> list[Event]:
             gap = float(np.max(lo[a:z + 1] - hi[a:z + 1]))
             events.append(Event(LEVELS[lev], float(t[a]), float(t[z]), int(z - a + 1),
                                 (_kind(kind[a, 2 * lev]), int(joint[a, 2 * lev])),
-                                (_kind(kind[a, 2 * lev + 1]), int(joint[a, 2 * lev + 1])), gap, ACTION[lev]))
+                                (_kind(kind[a, 2 * lev + 1]), int(joint[a, 2 * lev + 1])), gap, ACTION[lev], names))
     return sorted(events, key=lambda ev: ev.t_first)
 
 

@@ -1,8 +1,10 @@
-"""Command line: ``jaxscale demo``, ``jaxscale scale PROBLEM.json -o OUT.npz``, ``jaxscale model NAME``."""
+"""Command line: ``jaxscale demo``, ``jaxscale scale PROBLEM.json -o OUT.npz [--plot OUT.png]``,
+``jaxscale plot OUT.npz``, ``jaxscale montecarlo STUDY.json``, ``jaxscale model NAME``."""
 
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 import time
 
@@ -40,8 +42,11 @@ def _scale(args: argparse.Namespace) -> int:
     events: list = []
     say = None if args.quiet else (lambda msg: print(f"jaxscale scale: {msg}", file=sys.stderr, flush=True))
     try:
-        summary = run_file(args.problem, args.output, events, progress=say)
+        summary = run_file(args.problem, args.output, events, progress=say, plot=args.plot)
     except ProblemError as err:
+        print(f"jaxscale scale: error: {args.problem}: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:  # --plot without matplotlib (the .npz is written)
         print(f"jaxscale scale: error: {err}", file=sys.stderr)
         return 2
     print(f"wrote {args.output}: {summary}")
@@ -68,6 +73,32 @@ def _scale(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plot(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ._plot import plot_result
+
+    out = args.output or str(pathlib.Path(args.result).with_suffix(".png"))
+    try:
+        with np.load(args.result) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as err:
+        print(f"jaxscale plot: error: {args.result}: cannot read it: {err}", file=sys.stderr)
+        return 2
+    missing = [k for k in ("t", "u", "du", "du_min", "du_max", "ddu", "ddu_min", "ddu_max", "dddu", "dddu_min",
+                           "dddu_max", "dq") if k not in data]
+    if missing:
+        print(f"jaxscale plot: error: {args.result}: not a jaxscale scale result (no {', '.join(missing)})",
+              file=sys.stderr)
+        return 2
+    try:
+        print(f"wrote {plot_result(data, out, title=pathlib.Path(args.result).name)}")
+    except ImportError as err:
+        print(f"jaxscale plot: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def _montecarlo(args: argparse.Namespace) -> int:
     _setup_jax()
     from ..studies import _montecarlo
@@ -90,7 +121,7 @@ def _model(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The ``jaxscale`` command: ``demo``, ``scale``, ``montecarlo``, ``model``; returns the exit status."""
+    """The ``jaxscale`` command: ``demo``, ``scale``, ``plot``, ``montecarlo``, ``model``; returns the exit status."""
     parser = argparse.ArgumentParser(prog="jaxscale", description="Online trajectory scaling in JAX.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("demo", help="scale the paper's RP problem and write a report with figures")
@@ -105,7 +136,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="exit 0 even if a sample has an empty bound interval or a non-finite reference or bound "
                         "(by default: exit 1; the .npz is written either way)")
     p.add_argument("-q", "--quiet", action="store_true", help="print no progress (errors and the summary only)")
+    p.add_argument("--plot", metavar="PNG",
+                   help="also draw the result against its bounds and limits (needs matplotlib)")
     p.set_defaults(func=_scale)
+    p = sub.add_parser("plot", help="draw a saved result (jaxscale scale's .npz) against its bounds and limits")
+    p.add_argument("result", help="the .npz written by jaxscale scale")
+    p.add_argument("-o", "--output", help="the PNG to write (default: the .npz's name with .png)")
+    p.set_defaults(func=_plot)
     p = sub.add_parser("montecarlo", help="run a Monte-Carlo study of the closed loop (JSON file)")
     p.add_argument("study")
     p.add_argument("--out", default="montecarlo", help="output folder (default: montecarlo)")

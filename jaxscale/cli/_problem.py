@@ -2,13 +2,15 @@
 
 Format (docs/problem_format.md)::
 
-    {"robot": "rp" | "panda7" | "path/to/model.xml", (optional: kinematic rows only)
+    {"robot": "rp" | "panda7" | "path/to/model.xml" | "path/to/robot.urdf"
+            | {"model": "...", "joints": ["j1", ...], "hold": {"finger": 0.04}}, (optional)
      "dynamics": "rnea" | "rnea_unrolled" | "rnea_compact" | "mjx", (optional, with a robot)
      "path": {"kind": "spline", "waypoints": [[...], ...]}
            | {"kind": "rp_ellipse", "a": 0.4, "b": 0.8} | {"kind": "thesis2"} | {"kind": "thesis3"},
      "time_law": {"kind": "constant_speed", "speed": 0.5} | {"kind": "paper"}
                | {"kind": "double_s", "distance": 1, "v_max": 1, "a_max": 5, "j_max": 50},
-     "limits": {"qd": [[lo, ...], [hi, ...]], "qdd": ..., "qddd": ..., "tau": ..., "taud": ...},
+     "limits": {"qd": [[lo, ...], [hi, ...]], "qdd": ..., "qddd": ..., "tau": ..., "taud": ...,
+                "from_model": false},
      "dt": 0.001, "duration": 8.0, "lookahead_points": 16, "velocity_curve": 512}
 """
 
@@ -18,7 +20,7 @@ import json
 import math
 import pathlib
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -26,6 +28,7 @@ TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration",
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
 VELOCITY_CURVE = 512
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
+ROBOT_KEYS = {"model", "joints", "hold"}
 
 
 class ProblemError(ValueError):
@@ -52,8 +55,46 @@ def _keys(key: str, d: Any, allowed: set[str]) -> dict:
     return d
 
 
-def build(problem: dict):
-    """(Scaler, TimeLaw, n_steps, dt) from a parsed problem; raises ProblemError."""
+class Problem(NamedTuple):
+    """A problem file, built: what :func:`run_file` runs and reports."""
+
+    scaler: Any
+    law: Any
+    n_steps: int
+    dt: float
+    joint_names: tuple  # the robot's, or "joint k" without one
+    notes: tuple = ()  # what the command line tells the user (the limits taken from the model)
+
+
+def _robot_source(value: Any, base: pathlib.Path | None) -> tuple[str, Any, Any]:
+    """(model, joints, hold) of the "robot" key: a name or file, or an object."""
+    if isinstance(value, dict):
+        d = _keys("robot", value, ROBOT_KEYS)
+        if "model" not in d:
+            raise ProblemError("robot.model: required key is missing (the MJCF/URDF file or built-in name)")
+        model, joints, hold = d["model"], d.get("joints"), d.get("hold")
+        if joints is not None and not (isinstance(joints, list) and all(isinstance(j, str) for j in joints)):
+            raise ProblemError(f"robot.joints: expected a list of joint names, got {joints!r}")
+        if hold is not None:
+            if not isinstance(hold, dict):
+                raise ProblemError(f"robot.hold: expected an object {{joint: position}}, got {hold!r}")
+            for k, v in hold.items():
+                _num(f"robot.hold.{k}", v)
+    else:
+        model, joints, hold = value, None, None
+    if not isinstance(model, str) or not model:
+        raise ProblemError(f"robot: expected a built-in name or a file, got {model!r}")
+    # a relative file is looked for from the working folder, then from the problem file's
+    if base is not None and not model.lstrip().startswith("<") and not pathlib.Path(model).exists():
+        near = base / model
+        if near.exists():
+            model = str(near)
+    return model, joints, hold
+
+
+def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
+    """The :class:`Problem` of a parsed problem file; raises ProblemError naming the key.
+    ``base``: the problem file's folder (relative robot files are also looked for there)."""
     import jax.numpy as jnp
 
     from .. import bounds as _bounds
@@ -103,7 +144,11 @@ def build(problem: dict):
         raise ProblemError(f"time_law.{err}") from err
 
     lims = {}
-    for k, v in _keys("limits", problem.get("limits", {}), set(LIMIT_KEYS)).items():
+    limits = dict(_keys("limits", problem.get("limits", {}), {*LIMIT_KEYS, "from_model"}))
+    from_model = limits.pop("from_model", False)
+    if not isinstance(from_model, bool):
+        raise ProblemError(f"limits.from_model: expected true or false, got {from_model!r}")
+    for k, v in limits.items():
         a = np.asarray(v, dtype=float) if isinstance(v, list) else None
         if a is None or a.shape != (2, n_joints):
             raise ProblemError(f"limits.{k}: expected [[lo x{n_joints}], [hi x{n_joints}]]")
@@ -111,19 +156,33 @@ def build(problem: dict):
             lims[k] = _bounds.limit(a[0], a[1])  # NaN, lo > hi
         except ValueError as err:
             raise ProblemError(f"limits.{k}: {err}") from err
-    robot = None
+    robot, notes = None, []
     dynamics = problem.get("dynamics", "rnea")
     if dynamics not in _robot.DYNAMICS:
         raise ProblemError(f"dynamics: expected one of {list(_robot.DYNAMICS)}, got {dynamics!r}")
     if "dynamics" in problem and "robot" not in problem:
         raise ProblemError("dynamics: needs a robot")
     if "robot" in problem:
+        model, joints, hold = _robot_source(problem["robot"], base)
         try:
-            robot = _robot.load_robot(problem["robot"], dynamics=dynamics)
+            robot = _robot.load_robot(model, joints=joints, hold=hold, dynamics=dynamics)
         except ValueError as err:
-            raise ProblemError(f"robot: {err}") from err
+            msg = str(err)
+            for key in ("joints:", "hold:"):  # the loader's own keys live under "robot" here
+                if msg.startswith(key):
+                    msg = f"robot.{msg}"
+            raise ProblemError(msg if msg.startswith("robot") else f"robot: {msg}") from err
         if robot.n_dof != n_joints:
-            raise ProblemError(f"robot: has {robot.n_dof} joints but the path has {n_joints}")
+            raise ProblemError(f"robot: has {robot.n_dof} joints on the path ({', '.join(robot.joint_names)}) but "
+                               f"the path has {n_joints}; robot.joints picks the path's joints")
+        if from_model:
+            found = _bounds.model_limits(robot, **lims)
+            lims = {k: v for k, v in found.limits._asdict().items() if v is not None}
+            notes.append("limits: " + "; ".join(f"{k} {src}" for k, src in found.source.items()))
+            if found.missing:
+                notes.append(f"limits: not in the model and not given: {', '.join(found.missing)}")
+    elif from_model:
+        raise ProblemError("limits.from_model: needs a robot")
     elif "tau" in lims or "taud" in lims:
         raise ProblemError("limits.tau/taud: need a robot")
     la = problem.get("lookahead_points", 16)
@@ -137,16 +196,18 @@ def build(problem: dict):
     scaler = _scaler.Scaler(path, _bounds.JointLimits(**lims), dt=dt, robot=robot, lookahead_points=la)
     if vc:
         scaler = _bounds.with_velocity_curve(scaler, vc)
-    return scaler, law, int(math.ceil(duration / dt)), dt
+    names = robot.joint_names if robot is not None else tuple(f"joint {k}" for k in range(n_joints))
+    return Problem(scaler, law, int(math.ceil(duration / dt)), dt, names, tuple(notes))
 
 
 CHUNK = 1000  # periods per compiled call of the command line's scan (it stops at the path end)
 
 
-def run_file(src: str, out: str, events: list | None = None, progress=None) -> dict:
+def run_file(src: str, out: str, events: list | None = None, progress=None, plot: str | None = None) -> dict:
     """Run a problem file and write the .npz; returns a short summary. ``events``, if given,
     receives :func:`~jaxscale.diagnose`'s events (empty bound intervals) of the run;
-    ``progress(message)``, if given, is told what the run is doing. The scan runs in chunks
+    ``progress(message)``, if given, is told what the run is doing; ``plot``, if given, is a
+    PNG file to draw the result into (:func:`~jaxscale.cli._plot.plot_result`). The scan runs in chunks
     of :data:`CHUNK` periods and stops after the chunk that reaches the path end
     (:func:`~jaxscale.scale_to_end`); the summary says how many periods of the horizon ran."""
     from ..checks import diagnose
@@ -156,9 +217,12 @@ def run_file(src: str, out: str, events: list | None = None, progress=None) -> d
     try:
         problem = json.loads(pathlib.Path(src).read_text())
     except (OSError, json.JSONDecodeError) as err:
-        raise ProblemError(f"problem: cannot read {src}: {err}") from err
+        raise ProblemError(f"cannot read it: {err}") from err
     say(f"loading {src}")
-    scaler, law, n, dt = build(problem)
+    built = build(problem, pathlib.Path(src).parent)
+    scaler, law, n = built.scaler, built.law, built.n_steps
+    for note in built.notes:
+        say(note)
     say("compiling the scaler step (the first call only: about 1.5 minutes for a 7-DOF arm with look-ahead "
         "on 2 cores; less when the compilation cache holds it)")
     chunk, t0 = min(CHUNK, n), time.perf_counter()
@@ -166,8 +230,10 @@ def run_file(src: str, out: str, events: list | None = None, progress=None) -> d
     def chunk_done(k, total, u):
         if k <= chunk:  # the first chunk: its time is mostly the compilation
             say(f"compiled and ran the first {k} periods in {time.perf_counter() - t0:.1f} s")
-        else:
+        elif u < float(scaler.path.u_end):
             say(f"scaling: {k}/{total} periods, u = {u:.4g} of {float(scaler.path.u_end):.4g}")
+        else:
+            say(f"scaling: {k}/{total} periods, the path end reached")
 
     tr = scale_to_end(scaler, law, n, chunk=chunk, progress=chunk_done)
     s = tr.samples
@@ -178,14 +244,22 @@ def run_file(src: str, out: str, events: list | None = None, progress=None) -> d
     data.update({name: getattr(s.bounds, name) for name in s.bounds._fields})
     data["binding_kind"], data["binding_joint"] = s.binding.kind, s.binding.joint
     data["empty"] = s.empty
+    data["joint_names"] = np.array(built.joint_names)
+    limits = {f"limit_{k}": np.stack([np.asarray(v.lo, float), np.asarray(v.hi, float)])
+              for k, v in scaler.limits._asdict().items() if v is not None}
     if s.extra is not None:
         data["tau"], data["dtau"] = s.extra.tau, s.extra.dtau
-    data = {k: v[:end] for k, v in data.items()}
+    data = {k: v if k == "joint_names" else v[:end] for k, v in data.items()}
     if not all(np.all(np.isfinite(v)) for v in data.values() if v.dtype.kind == "f"):
         raise ProblemError("result: non-finite values in the scaled trajectory")
+    data.update({k: np.broadcast_to(v, (2, len(built.joint_names))) for k, v in limits.items()})
     np.savez(out, **data)
+    if plot is not None:
+        from ._plot import plot_result
+
+        say(f"plotted {plot_result(data, plot, title=pathlib.Path(src).name)}")
     if events is not None:
-        events.extend(diagnose(tr))
+        events.extend(diagnose(tr, joint_names=built.joint_names))
     # samples whose velocity / acceleration / jerk interval was empty (js.diagnose says when, which
     # joint and limit) and with a non-finite reference or bound: 0 unless the limits are infeasible
     return {"steps": end, "periods_run": ran, "horizon": n, "traversal_time": float(tr.traversal_time),

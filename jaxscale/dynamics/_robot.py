@@ -32,21 +32,12 @@ import numpy as np
 
 from .._util.quiet import dependency_notices
 from . import _rnea
+from ._model import ModelInfo, compile_model
 
 with dependency_notices():  # mujoco-mjx reports its optional Warp backend missing
     from mujoco import mjx
 
 Array = jax.Array
-_MODELS = pathlib.Path(__file__).parent / "models"
-BUILTIN_MODELS = {"rp": "rp.xml", "panda7": "panda7.xml"}
-
-
-def model_path(name: str) -> pathlib.Path:
-    """Path of a built-in model's MJCF file (``jaxscale model NAME``)."""
-    if name not in BUILTIN_MODELS:
-        raise ValueError(f"model: unknown built-in model {name!r}; known: {sorted(BUILTIN_MODELS)}")
-    return _MODELS / BUILTIN_MODELS[name]
-
 
 @dataclasses.dataclass(frozen=True)
 class Measurement:
@@ -116,6 +107,13 @@ class Robot:
     tool_site: int = -1  # id of the MJCF site named "tool" (−1: none)
     dynamics: str = "mjx"  # "rnea_unrolled" or "rnea_compact" (with ``tree``), or "mjx"
     tree: _rnea.Tree | None = None
+    info: ModelInfo | None = None  # joint names and the limits the model states (model_limits)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The path's joints as the model names them (``joint k`` where it names none)."""
+        names = self.info.joints if self.info is not None else ()
+        return tuple(n or f"joint {k}" for k, n in enumerate(names)) or tuple(f"joint {k}" for k in range(self.n_dof))
 
     def inverse_dynamics(self, q, dq, ddq) -> Array:
         """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
@@ -165,7 +163,8 @@ class Robot:
 
 
 jax.tree_util.register_dataclass(
-    Robot, data_fields=["model", "coulomb", "eps"], meta_fields=["n_dof", "tool_site", "dynamics", "tree"]
+    Robot, data_fields=["model", "coulomb", "eps"],
+    meta_fields=["n_dof", "tool_site", "dynamics", "tree", "info"]
 )
 
 
@@ -185,22 +184,6 @@ def perturb_robot(robot: Robot, *, mass=1.0, inertia=1.0, damping=1.0, coulomb=1
     return dataclasses.replace(robot, model=model, coulomb=robot.coulomb * jnp.asarray(coulomb))
 
 
-def _parse(src: str) -> mujoco.MjModel:
-    """MjModel from a built-in name, an XML string or an MJCF file (errors name ``robot``)."""
-    try:
-        if src in BUILTIN_MODELS:
-            return mujoco.MjModel.from_xml_path(str(model_path(src)))
-        if src.lstrip().startswith("<"):
-            return mujoco.MjModel.from_xml_string(src)
-        if not pathlib.Path(src).is_file():
-            raise ValueError(f"robot: no such MJCF file or built-in model: {src!r}")
-        return mujoco.MjModel.from_xml_path(src)
-    except ValueError as err:
-        if str(err).startswith("robot:"):
-            raise
-        raise ValueError(f"robot: the MJCF does not parse: {err}") from err
-
-
 def _prepare(m: mujoco.MjModel) -> mujoco.MjModel:
     """Zero frictionloss (applied smoothly instead); disable contacts, constraints, Euler damping."""
     m.dof_frictionloss[:] = 0.0
@@ -209,31 +192,41 @@ def _prepare(m: mujoco.MjModel) -> mujoco.MjModel:
     return m
 
 
-def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "rnea") -> Robot:
-    """Load a fixed-base robot from an MJCF file, a built-in name ("rp") or an XML string.
+def load_robot(mjcf: str | pathlib.Path, *, joints=None, hold=None, eps: float = 0.05,
+               dynamics: str = "rnea") -> Robot:
+    """Load a fixed-base robot from an MJCF or URDF file, a built-in name ("rp") or an XML string.
 
-    Contacts and constraints are disabled in the MJX model (pure inverse dynamics);
-    ``frictionloss`` becomes the smooth Coulomb term V₂·tanh(q̇/ε). ``dynamics``, the same
-    function in one of three implementations:
+    The model may be a scene that includes the robot, and its mesh files may be missing where
+    no body takes its inertia from them (:mod:`jaxscale.dynamics._model`). Contacts and
+    constraints are disabled in the MJX model (pure inverse dynamics); ``frictionloss``
+    (URDF ``friction``) becomes the smooth Coulomb term V₂·tanh(q̇/ε).
 
-    - ``"rnea"`` (default): the recursive Newton–Euler pass of :mod:`jaxscale.dynamics._rnea`,
-      unrolled for arms of up to 4 dof, compact above (:func:`rnea_form`);
-    - ``"rnea_unrolled"`` or ``"rnea_compact"``: that pass in the form named (scalar arithmetic
-      unrolled body by body; array operations over the bodies, which compiles several times
-      faster for arms of many bodies);
-    - ``"mjx"``: ``mjx.inverse``.
+    Args:
+      mjcf: the model: a file (MJCF or URDF), a built-in name or an MJCF string.
+      joints: names of the joints on the path, in the model's order (default: all). The others
+        (a gripper's fingers, say) are held fixed; their bodies' mass still counts.
+      hold: {joint name: position} for joints not on the path (default: the model's
+        reference position).
+      eps: the smoothing velocity ε of the Coulomb term (> 0).
+      dynamics: the same function in one of three implementations:
 
-    The returned robot's ``dynamics`` names the implementation taken (never ``"rnea"``).
+        - ``"rnea"`` (default): the recursive Newton–Euler pass of
+          :mod:`jaxscale.dynamics._rnea`, unrolled for arms of up to 4 dof, compact above
+          (:func:`rnea_form`);
+        - ``"rnea_unrolled"`` or ``"rnea_compact"``: that pass in the form named (scalar
+          arithmetic unrolled body by body; array operations over the bodies, which compiles
+          several times faster for arms of many bodies);
+        - ``"mjx"``: ``mjx.inverse``.
+    Returns:
+      the :class:`Robot`; its ``dynamics`` names the implementation taken (never ``"rnea"``),
+      its ``joint_names`` the path's joints, its ``info`` what the model says of its limits
+      (:func:`jaxscale.model_limits`).
     """
     if dynamics not in DYNAMICS:
         raise ValueError(f"dynamics: must be one of {', '.join(map(repr, DYNAMICS))}, got {dynamics!r}")
-    m = _parse(str(mjcf))
-    ok_types = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-    bad = [int(t) for t in m.jnt_type if int(t) not in ok_types]
-    if bad:
-        raise ValueError("robot: only hinge and slide joints are supported (fixed-base serial arms)")
     if not eps > 0:
         raise ValueError(f"eps: must be > 0, got {eps}")
+    m, info = compile_model(mjcf, joints=joints, hold=hold)
     coulomb = np.array(m.dof_frictionloss)
     tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
     m = _prepare(m)
@@ -244,9 +237,15 @@ def load_robot(mjcf: str | pathlib.Path, *, eps: float = 0.05, dynamics: str = "
     if dynamics == "rnea":
         dynamics = rnea_form(int(m.nv))
     model = mjx.put_model(m, impl="jax")
-    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree)
+    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree, info)
 
 
-def mj_model(robot_src: str | pathlib.Path) -> mujoco.MjModel:
-    """The C-API model matching :func:`load_robot` (frictionloss zeroed, same flags)."""
-    return _prepare(_parse(str(robot_src)))
+def mj_model(robot_src: str | pathlib.Path, *, joints=None, hold=None) -> mujoco.MjModel:
+    """The C-API model matching :func:`load_robot` (frictionloss zeroed, same flags).
+
+    Args:
+      robot_src, joints, hold: as for :func:`load_robot`.
+    Returns:
+      the ``mujoco.MjModel`` whose ``mj_inverse`` the inverse dynamics reproduce.
+    """
+    return _prepare(compile_model(robot_src, joints=joints, hold=hold)[0])

@@ -1,6 +1,8 @@
 """The command line: ``jaxscale scale`` and ``jaxscale model``."""
 
 import json
+import pathlib
+import shutil
 
 import numpy as np
 import pytest
@@ -115,3 +117,66 @@ def test_model_prints_the_builtin_path(capsys):
     path = capsys.readouterr().out.strip()
     assert path.endswith("rp.xml")
     assert cli.main(["model", "nope"]) == 2
+
+
+DATA = pathlib.Path(__file__).parents[1] / "data"
+
+
+def test_a_urdf_robot_with_limits_from_the_model_and_a_plot(tmp_path, capsys):
+    """A URDF found beside the problem file, its velocity and effort limits taken from the
+    model; the .npz names its joints and carries the limits; ``--plot`` and ``jaxscale plot``
+    draw it."""
+    shutil.copy(DATA / "rp.urdf", tmp_path / "rp.urdf")
+    problem = {"robot": "rp.urdf", "path": {"kind": "rp_ellipse"}, "time_law": {"kind": "constant_speed", "speed": 1.5},
+               "limits": {"from_model": True, "qdd": [[-8, -8], [10, 10]], "qddd": [[-110, -110], [180, 180]]},
+               "dt": 0.001, "duration": 8.0, "lookahead_points": 0}
+    out, png = tmp_path / "out.npz", tmp_path / "out.png"
+    assert cli.main(["scale", str(_write(tmp_path, problem)), "-o", str(out), "--plot", str(png)]) == 0
+    err = capsys.readouterr().err
+    assert "qd model: URDF <limit velocity>" in err and "tau model: actuatorfrcrange" in err, err
+    assert "not in the model and not given: taud" in err
+    z = np.load(out)
+    assert list(z["joint_names"]) == ["theta1", "d2"]
+    np.testing.assert_array_equal(z["limit_qd"], [[-2.5, -1.2], [2.5, 1.2]])
+    np.testing.assert_array_equal(z["limit_tau"], [[-20, -20], [20, 20]])
+    assert bool(np.all(np.abs(z["dq"]) <= z["limit_qd"][1] + 1e-9)) and np.max(np.abs(z["tau"])) <= 20 + 1e-6
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    again = tmp_path / "again.png"
+    assert cli.main(["plot", str(out), "-o", str(again)]) == 0
+    assert again.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert cli.main(["plot", str(_write(tmp_path, GOOD))]) == 2
+    assert "cannot read it" in capsys.readouterr().err
+
+
+def test_robot_object_picks_and_holds_joints(tmp_path):
+    arm = {**GOOD, "robot": {"model": str(DATA / "menagerie_panda" / "scene.xml"),
+                             "joints": ["joint1", "joint2"], "hold": {"joint4": -1.5, "finger_joint1": 0.04}},
+           "lookahead_points": 0}
+    built = _problem.build(arm)
+    assert built.joint_names == ("joint1", "joint2") and built.scaler.robot.n_dof == 2
+    assert dict(built.scaler.robot.info.held)["joint4"] == -1.5
+
+
+@pytest.mark.parametrize("robot, message", [
+    ({"model": "rp", "joints": ["theta1", "nope"]}, "robot.joints: ['nope'] not in the model"),
+    ({"model": "rp", "joints": "theta1"}, "robot.joints: expected a list"),
+    ({"model": "rp", "hold": {"d2": 0.3}}, "robot.hold: only joints not on the path"),
+    ({"joints": ["theta1"]}, "robot.model: required key is missing"),
+    ({"model": "rp", "colour": 1}, "robot: unknown key(s) ['colour']"),
+    (".", "robot: '.' is a folder"),
+    ("no/such.urdf", "robot: no such MJCF/URDF file"),
+])
+def test_bad_robot_names_the_key_once(tmp_path, capsys, robot, message):
+    out = tmp_path / "out.npz"
+    path = _write(tmp_path, {**GOOD, "robot": robot})
+    assert cli.main(["scale", str(path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"jaxscale scale: error: {path}: {message}" in err, err
+    assert "robot: robot" not in err and not out.exists()
+
+
+def test_limits_from_the_model_need_a_robot():
+    with pytest.raises(_problem.ProblemError, match="limits.from_model: needs a robot"):
+        _problem.build({**GOOD, "limits": {"from_model": True}})
+    with pytest.raises(_problem.ProblemError, match="limits.from_model: expected true or false"):
+        _problem.build({**GOOD, "robot": "rp", "limits": {"from_model": "yes"}})
