@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from jaxscale._util.env import set_default_xla_flags
 
@@ -77,6 +78,8 @@ def main() -> None:
     res = []
 
     def dump(partial):  # the JSON is rewritten after every chunk: a run cut short keeps its figures
+        print(f"{partial['robot']}: {partial['cases']}/{a.cases // len(a.robots)} cases, {partial['failed']} failed, "
+              f"{partial['seconds']:.0f} s", file=sys.stderr, flush=True)
         if a.json:
             with open(a.json, "w") as fh:
                 json.dump(res + [partial], fh, indent=1)

@@ -94,15 +94,24 @@ def _finite(x, dtype):
 
 
 def row_interval(c, d, lo, hi):
-    """Admissible x of one row: (x_lo, x_hi, empty) (FORMULATION §2)."""
+    """Admissible x of one row lo ≤ c·x + d ≤ hi: (x_lo, x_hi, empty) (FORMULATION §2).
+
+    c = 0: every x where lo ≤ d ≤ hi, none (``empty``) where not. Invariant: a row whose
+    admissible x all lie beyond ±BIG (the "no limit" value) is that c = 0 case, returned as
+    (−BIG, BIG, empty): such a c is rounding noise on a coefficient that is zero (a joint at
+    an inflection of its path, f'' = 0), and the row, violated at every x a filter can reach,
+    must not bound x by ±(hi − d)/c ~ 1e19 — two such rows with noise of opposite signs
+    crossed S⁻ > S⁺ where the same arithmetic in another order gave c = 0 exactly.
+    """
     pos, neg = c > 0, c < 0
     zero = ~(pos | neg)
     cs = jnp.where(zero, 1.0, c)
     a, b = (lo - d) / cs, (hi - d) / cs
     x_lo = jnp.where(pos, a, jnp.where(neg, b, -BIG))
     x_hi = jnp.where(pos, b, jnp.where(neg, a, BIG))
-    empty = zero & ((d < lo) | (d > hi))
-    return x_lo, x_hi, empty
+    far = (x_lo > BIG) | (x_hi < -BIG)
+    empty = (zero & ((d < lo) | (d > hi))) | far
+    return jnp.where(far, -BIG, x_lo), jnp.where(far, BIG, x_hi), empty
 
 
 def intersect(groups: Sequence[Rows]) -> Interval:

@@ -106,7 +106,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
     try:
         return _montecarlo.main(args.study, args.out)
     except ValueError as err:
-        print(f"jaxscale montecarlo: error: {err}", file=sys.stderr)
+        print(f"jaxscale montecarlo: error: {args.study}: {err}", file=sys.stderr)
         return 2
 
 

@@ -69,8 +69,9 @@ def plot_result(data: Mapping[str, np.ndarray], out: str | pathlib.Path, title: 
         axis.plot(t, x, color="tab:blue", lw=1, label=lab)
         axis.plot(t, data[f"{key}_max"], ":", color="tab:red", lw=1, label=f"{sym}⁺")
         axis.plot(t, data[f"{key}_min"], ":", color="tab:green", lw=1, label=f"{sym}⁻")
-        span = float(np.max(np.abs(x))) if x.size else 1.0
-        axis.set_ylim(-1.5 * span - 1e-12, 1.5 * span + 1e-12)  # bounds far outside would flatten the signal
+        lo, hi = (min(float(np.min(x)), 0.0), max(float(np.max(x)), 0.0)) if x.size else (0.0, 1.0)
+        pad = 0.25 * (hi - lo) + 1e-12
+        axis.set_ylim(lo - pad, hi + pad)  # the signal's range: bounds far outside it would flatten it
         axis.set_ylabel(lab)
         axis.legend(fontsize=7, loc="upper right")
     colours = plt.get_cmap("tab10")

@@ -49,6 +49,31 @@ def test_zero_coefficient_rows():
     assert np.isfinite(float(iv.lo)) and np.isfinite(float(iv.hi))
 
 
+@pytest.mark.parametrize("c", [1e-19, -1e-19, 3e-12])
+def test_a_rounding_level_coefficient_is_the_zero_coefficient_row(c):
+    """A violated row whose coefficient is rounding noise (its admissible x lie beyond ±BIG)
+    gives what the c = 0 row gives: no bound, flagged empty. Found on a Menagerie-style Panda
+    spline: at a joint's inflection (f'' = 0) the jerk-margin rows' ü coefficient came out
+    ±1e-19 in the compiled step and 0 eagerly; two rows with noise of opposite signs made
+    S⁻ = +3.5e19 > S⁺ = −3.5e19, an empty acceleration interval on a feasible path."""
+    args = (jnp.asarray(2.0), jnp.asarray(0.0), jnp.asarray(1.0))
+    lo, hi, empty = _bounds.row_interval(jnp.asarray(c), *args)
+    assert bool(empty) and float(lo) == -_bounds.BIG and float(hi) == _bounds.BIG
+    assert (float(lo), float(hi), bool(empty)) == tuple(
+        float(x) if i < 2 else bool(x) for i, x in enumerate(_bounds.row_interval(jnp.asarray(0.0), *args)))
+    # two such rows of opposite signs beside a real one: the real one's interval, flagged empty
+    rows = _bounds.Rows(js.Kind.JERK, jnp.asarray([c, -c, 1.0]), jnp.asarray([2.0, 2.0, 0.0]),
+                        jnp.asarray([0.0, 0.0, -4.0]), jnp.asarray([1.0, 1.0, 5.0]))
+    iv = _bounds.intersect([rows])
+    assert (float(iv.lo), float(iv.hi)) == (-4.0, 5.0) and bool(iv.empty)
+    # a satisfiable row with a tiny coefficient is no bound either way, and not empty
+    lo, hi, empty = _bounds.row_interval(jnp.asarray(c), jnp.asarray(0.5), jnp.asarray(0.0), jnp.asarray(1.0))
+    assert not bool(empty) and min(float(lo), -float(hi)) <= -1e9
+    # an ordinary row is untouched
+    lo, hi, empty = _bounds.row_interval(jnp.asarray(2.0), jnp.asarray(1.0), jnp.asarray(-3.0), jnp.asarray(5.0))
+    assert (float(lo), float(hi), bool(empty)) == (-2.0, 2.0, False)
+
+
 def test_crossed_interval_flagged_and_binding_reported():
     f1 = jnp.asarray([1.0, -2.0])
     vel = [_bounds.Rows(js.Kind.PATH, jnp.ones(1), jnp.zeros(1), jnp.zeros(1), jnp.full(1, 10.0)),
