@@ -13,7 +13,10 @@ failing cases and of the case of each limit's worst excess; ``replay(robot, reco
 re-runs one of them alone with its whole trajectory.
 
 Each case: a random 5-waypoint spline for the robot (RP or the Panda-like arm), random
-asymmetric limits (each side of each of the five limits × U(0.5, 1.5) of the nominal ones),
+asymmetric limits (each side of each of the five limits × U(0.5, 1.5) of the nominal ones;
+a torque limit is then widened where the gravity torque at rest on the path, g(q(u)), would
+come within 1 % of the nominal limit of it: such a problem is infeasible at any speed, and
+no scaler can keep it; :func:`fit_gravity`),
 a constant-speed reference u_d = u0 + v·t with v ~ U(0.3, 3), and a random start u0 ~ U(0, 0.2)
 at rest; jaxscale in model-based mode (torque and torque-rate rows, look-ahead 16 with a
 512-point velocity curve, ``--curve``, with its default 8 samples per cell) scales it.
@@ -34,6 +37,7 @@ without an excess is diagnosed infeasibility, counted apart).
 
 from __future__ import annotations
 
+import functools
 import time
 
 import jax
@@ -81,6 +85,46 @@ def spline_second(w: np.ndarray) -> np.ndarray:
     return np.asarray(js.spline_path(w).params["second"])
 
 
+GRAVITY_SAMPLES = 101  # points of u ∈ [0, 1] at which fit_gravity evaluates g(q(u))
+GRAVITY_MARGIN = 0.01  # headroom kept beyond the gravity torque, a fraction of the nominal limit
+
+
+@functools.cache
+def _gravity_fn(name: str):
+    robot = js.load_robot(name)
+    us = jnp.linspace(0.0, 1.0, GRAVITY_SAMPLES)
+
+    def one(w, m):
+        path = js.Path(_spline_fn, {"waypoints": w, "second": m}, jnp.asarray(1.0))
+        q = jax.vmap(path)(us)
+        zero = jnp.zeros_like(q[0])
+        return jax.vmap(lambda qi: robot.inverse_dynamics(qi, zero, zero))(q)
+
+    return jax.jit(jax.vmap(one))
+
+
+def fit_gravity(name: str, w: np.ndarray, m: np.ndarray, tau: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The drawn torque limits (lo, hi), widened so that the gravity torque at rest along each
+    case's path, g(q(u)) at GRAVITY_SAMPLES points, keeps GRAVITY_MARGIN of the nominal limit
+    inside them: lo ≤ min g − margin·|τ⁻|, hi ≥ max g + margin·τ⁺. A path on which gravity
+    alone leaves the limits cannot be scaled into them at any speed (the scaler stops before
+    such a stretch, or flags the empty interval where it starts inside one); the suite tests
+    the scaler, so it draws feasible problems. Cases whose limits are not widened are those
+    of the plain draw, number for number (no random numbers are consumed).
+
+    Args:
+      name: the robot; w, m: the cases' waypoints and spline second derivatives, (B, N+1, n);
+      tau: the drawn (lo, hi), each (B, n).
+    Returns:
+      (lo, hi), each (B, n).
+    """
+    g = np.asarray(_gravity_fn(name)(jnp.asarray(w), jnp.asarray(m)))  # (B, samples, n)
+    nom = nominal(name).tau
+    pad_lo, pad_hi = GRAVITY_MARGIN * np.abs(np.asarray(nom.lo)), GRAVITY_MARGIN * np.asarray(nom.hi)
+    lo, hi = tau
+    return np.minimum(lo, g.min(axis=1) - pad_lo), np.maximum(hi, g.max(axis=1) + pad_hi)
+
+
 def draw(name: str, n: int, rng: np.random.Generator):
     """Host-side random cases (numpy arrays, one row per case)."""
     home = HOME[name]
@@ -93,7 +137,9 @@ def draw(name: str, n: int, rng: np.random.Generator):
     f = lambda: rng.uniform(0.5, 1.5, (n, home.size))  # noqa: E731
     scale = {k: (f(), f()) for k in ("qd", "qdd", "qddd", "tau", "taud")}
     lims = {k: (np.asarray(getattr(lim, k).lo) * a, np.asarray(getattr(lim, k).hi) * b) for k, (a, b) in scale.items()}
-    return {"w": w, "m": spline_second(w), "lims": lims, "v": rng.uniform(0.3, 3.0, n), "u0": rng.uniform(0.0, 0.2, n)}
+    m = spline_second(w)
+    lims["tau"] = fit_gravity(name, w, m, lims["tau"])
+    return {"w": w, "m": m, "lims": lims, "v": rng.uniform(0.3, 3.0, n), "u0": rng.uniform(0.0, 0.2, n)}
 
 
 def make_case(robot: js.Robot, c: dict, curve: int = CURVE) -> tuple[js.Scaler, js.TimeLaw, jax.Array]:
