@@ -120,32 +120,56 @@ def test_builtin_models_listed(name):
     assert js.model_path(name).is_file()
 
 
-@pytest.mark.slow  # ~2.5 min: compiles the 7-DOF estimator with the look-ahead
+INFLECTION = """
+import json, pathlib, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp
+import numpy as np
+import jaxscale as js
+from jaxscale.cli import _problem
+
+sym = lambda x: [[-v for v in x], list(x)]
+lim = js.paper.panda_limits()
+problem = {
+    "robot": {"model": sys.argv[1], "joints": [f"joint{i}" for i in range(1, 8)],
+              "hold": {"finger_joint1": 0.04, "finger_joint2": 0.04}},
+    "path": {"kind": "spline", "waypoints": [
+        [0, -0.6, 0, -2.2, 0, 1.6, 0.8], [0.4, -0.3, 0.2, -1.9, 0.1, 1.8, 0.6],
+        [0.8, 0.0, 0.3, -1.6, -0.1, 2.0, 0.4], [1.0, 0.2, 0.1, -1.4, 0.0, 2.1, 0.2]]},
+    "time_law": {"kind": "constant_speed", "speed": 0.5},
+    "limits": {"from_model": True,
+               **{k: sym(np.asarray(getattr(lim, k).hi).tolist()) for k in ("qd", "qdd", "qddd", "taud")}},
+    "dt": 0.001, "duration": 6.0}
+scaler = _problem.build(problem).scaler
+state = tuple(jnp.asarray(x) for x in (0.5, 0.4999999999999998, -6.82822318335057e-13, 0.5))  # u, u̇, ü, watch
+est = jax.jit(lambda u, du, ddu, w: js.estimate_bounds(scaler, u, du, ddu, None, w).report)(*state)
+print(json.dumps({"empty": np.asarray(est.empty).tolist(), "S": [float(est.bounds.ddu_min), float(est.bounds.ddu_max)]}))
+"""
+
+
+@pytest.mark.slow  # ~1.5 min: compiles the 7-DOF estimator with the look-ahead
 def test_no_empty_interval_at_a_joints_inflection_in_the_compiled_estimator():
     """The state where ``jaxscale scale`` on a Menagerie-style Panda (tests/data, fingers held)
     flagged an empty acceleration interval, S⁻ = +3.5e19 > S⁺ = −3.5e19, at t = 1 s: joint 5's
     spline has its inflection at u = 0.5 (f''₅ = 0), where the jerk-margin rows' ü coefficient
-    was ±1e-19 in the compiled estimator (0 eagerly). Rows whose admissible ü lie beyond ±BIG
-    are now the zero-coefficient case (``row_interval``)."""
-    from jaxscale.cli import _problem
+    came out ±1e-19 in the compiled estimator (0 eagerly, and 0 under the tests' LLVM
+    optimisation level 0, which is why this runs in a process of its own with the command
+    line's XLA flags). Rows whose admissible ü lie beyond ±BIG are now the zero-coefficient
+    case (``row_interval``; tests/bounds/test_bounds.py has the unit test)."""
+    import json
+    import os
+    import subprocess
+    import sys
 
-    jax.config.update("jax_enable_x64", True)
-    sym = lambda x: [[-v for v in x], list(x)]  # noqa: E731
-    lim = js.paper.panda_limits()
-    problem = {
-        "robot": {"model": str(pathlib.Path(__file__).parents[1] / "data" / "menagerie_panda" / "scene.xml"),
-                  "joints": [f"joint{i}" for i in range(1, 8)],
-                  "hold": {"finger_joint1": 0.04, "finger_joint2": 0.04}},
-        "path": {"kind": "spline", "waypoints": [
-            [0, -0.6, 0, -2.2, 0, 1.6, 0.8], [0.4, -0.3, 0.2, -1.9, 0.1, 1.8, 0.6],
-            [0.8, 0.0, 0.3, -1.6, -0.1, 2.0, 0.4], [1.0, 0.2, 0.1, -1.4, 0.0, 2.1, 0.2]]},
-        "time_law": {"kind": "constant_speed", "speed": 0.5},
-        "limits": {"from_model": True,
-                   **{k: sym(np.asarray(getattr(lim, k).hi).tolist()) for k in ("qd", "qdd", "qddd", "taud")}},
-        "dt": 0.001, "duration": 6.0}
-    scaler = _problem.build(problem).scaler
-    state = (jnp.asarray(0.5), jnp.asarray(0.4999999999999998), jnp.asarray(-6.82822318335057e-13), jnp.asarray(0.5))
-    est = jax.jit(lambda u, du, ddu, w: js.estimate_bounds(scaler, u, du, ddu, None, w).report)(*state)
-    b = est.bounds
-    assert not np.any(np.asarray(est.empty))
-    assert -10.0 < float(b.ddu_min) < 0.0 < float(b.ddu_max) < 10.0, b
+    from jaxscale._util.env import default_xla_flags
+
+    model = pathlib.Path(__file__).parents[1] / "data" / "menagerie_panda" / "scene.xml"
+    env = {**os.environ, "XLA_FLAGS": default_xla_flags()}
+    out = subprocess.run([sys.executable, "-c", INFLECTION, str(model)], env=env, capture_output=True, text=True,
+                         timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert not any(got["empty"]), got
+    lo, hi = got["S"]
+    assert -10.0 < lo < 0.0 < hi < 10.0, got
