@@ -144,7 +144,8 @@ problem = {
 scaler = _problem.build(problem).scaler
 state = tuple(jnp.asarray(x) for x in (0.5, 0.4999999999999998, -6.82822318335057e-13, 0.5))  # u, u̇, ü, watch
 est = jax.jit(lambda u, du, ddu, w: js.estimate_bounds(scaler, u, du, ddu, None, w).report)(*state)
-print(json.dumps({"empty": np.asarray(est.empty).tolist(), "S": [float(est.bounds.ddu_min), float(est.bounds.ddu_max)]}))
+b = est.bounds
+print(json.dumps({"empty": np.asarray(est.empty).tolist(), "S": [float(b.ddu_min), float(b.ddu_max)]}))
 """
 
 
