@@ -42,7 +42,8 @@ def _scale(args: argparse.Namespace) -> int:
     events: list = []
     say = None if args.quiet else (lambda msg: print(f"jaxscale scale: {msg}", file=sys.stderr, flush=True))
     try:
-        summary = run_file(args.problem, args.output, events, progress=say, plot=args.plot)
+        summary = run_file(args.problem, args.output, events, progress=say, plot=args.plot,
+                           warn=lambda msg: print(f"jaxscale scale: warning: {msg}", file=sys.stderr, flush=True))
     except ProblemError as err:
         print(f"jaxscale scale: error: {args.problem}: {err}", file=sys.stderr)
         return 2

@@ -64,6 +64,7 @@ class Problem(NamedTuple):
     dt: float
     joint_names: tuple  # the robot's, or "joint k" without one
     notes: tuple = ()  # what the command line tells the user (the limits taken from the model)
+    warnings: tuple = ()  # what it tells the user even with -q (a configuration without guarantees)
 
 
 def _robot_source(value: Any, base: pathlib.Path | None) -> tuple[str, Any, Any]:
@@ -197,17 +198,24 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     if vc:
         scaler = _bounds.with_velocity_curve(scaler, vc)
     names = robot.joint_names if robot is not None else tuple(f"joint {k}" for k in range(n_joints))
-    return Problem(scaler, law, int(math.ceil(duration / dt)), dt, names, tuple(notes))
+    warnings = []
+    if la == 0:
+        warnings.append("lookahead_points is 0 (the paper's estimator alone): the filter brakes only for the bounds "
+                        "at the current state, so where a bound falls faster than it can brake a limit can be "
+                        "exceeded (the run then exits 1); the default, 16, brakes ahead of time")
+    return Problem(scaler, law, int(math.ceil(duration / dt)), dt, names, tuple(notes), tuple(warnings))
 
 
 CHUNK = 1000  # periods per compiled call of the command line's scan (it stops at the path end)
 
 
-def run_file(src: str, out: str, events: list | None = None, progress=None, plot: str | None = None) -> dict:
+def run_file(src: str, out: str, events: list | None = None, progress=None, plot: str | None = None,
+             warn=None) -> dict:
     """Run a problem file and write the .npz; returns a short summary. ``events``, if given,
     receives :func:`~jaxscale.diagnose`'s events (empty bound intervals) of the run;
     ``progress(message)``, if given, is told what the run is doing; ``plot``, if given, is a
-    PNG file to draw the result into (:func:`~jaxscale.cli._plot.plot_result`). The scan runs in chunks
+    PNG file to draw the result into (:func:`~jaxscale.cli._plot.plot_result`); ``warn(message)``,
+    if given, is told of a configuration the docs give no guarantee for, before it runs. The scan runs in chunks
     of :data:`CHUNK` periods and stops after the chunk that reaches the path end
     (:func:`~jaxscale.scale_to_end`); the summary says how many periods of the horizon ran."""
     from ..checks import diagnose
@@ -223,6 +231,8 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
     scaler, law, n = built.scaler, built.law, built.n_steps
     for note in built.notes:
         say(note)
+    for w in built.warnings:
+        (warn or say)(w)
     say("compiling the scaler step (the first call only: about 1.5 minutes for a 7-DOF arm with look-ahead "
         "on 2 cores; less when the compilation cache holds it)")
     chunk, t0 = min(CHUNK, n), time.perf_counter()

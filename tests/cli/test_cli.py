@@ -50,7 +50,8 @@ def test_strict_fails_an_unfinished_or_infeasible_run_and_still_writes(tmp_path,
     out = tmp_path / "out.npz"
     slow = {**GOOD, "time_law": {"kind": "constant_speed", "speed": 0.2}}  # u = 0.8 after 4 s
     assert cli.main(["scale", str(_write(tmp_path, slow)), "-o", str(out), "-q"]) == 0  # unfinished is no violation
-    assert "'reached_end': False" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "'reached_end': False" in printed.out and printed.err == ""  # -q: nothing on stderr
     assert cli.main(["scale", str(_write(tmp_path, slow)), "-o", str(out), "--strict"]) == 1
     printed = capsys.readouterr()
     assert "'reached_end': False" in printed.out and "'periods_run': 4000" in printed.out
@@ -134,6 +135,7 @@ def test_a_urdf_robot_with_limits_from_the_model_and_a_plot(tmp_path, capsys):
     assert cli.main(["scale", str(_write(tmp_path, problem)), "-o", str(out), "--plot", str(png)]) == 0
     err = capsys.readouterr().err
     assert "qd model: URDF <limit velocity>" in err and "tau model: actuatorfrcrange" in err, err
+    assert "warning: lookahead_points is 0" in err  # a configuration without the guarantees
     assert "not in the model and not given: taud" in err
     z = np.load(out)
     assert list(z["joint_names"]) == ["theta1", "d2"]
