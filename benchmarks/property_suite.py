@@ -21,6 +21,7 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
+from jaxscale._util.progress import bar  # noqa: E402
 from jaxscale.dynamics import DYNAMICS  # noqa: E402
 from jaxscale.testing.cases import CURVE, merge, run  # noqa: E402
 
@@ -78,8 +79,8 @@ def main() -> None:
     res = []
 
     def dump(partial):  # the JSON is rewritten after every chunk: a run cut short keeps its figures
-        print(f"{partial['robot']}: {partial['cases']}/{a.cases // len(a.robots)} cases, {partial['failed']} failed, "
-              f"{partial['seconds']:.0f} s", file=sys.stderr, flush=True)
+        print(f"{partial['robot']}: {bar(partial['cases'], a.cases // len(a.robots))} cases, "
+              f"{partial['failed']} failed, {partial['seconds']:.0f} s", file=sys.stderr, flush=True)
         if a.json:
             with open(a.json, "w") as fh:
                 json.dump(res + [partial], fh, indent=1)

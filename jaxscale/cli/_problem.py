@@ -218,6 +218,7 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
     if given, is told of a configuration the docs give no guarantee for, before it runs. The scan runs in chunks
     of :data:`CHUNK` periods and stops after the chunk that reaches the path end
     (:func:`~jaxscale.scale_to_end`); the summary says how many periods of the horizon ran."""
+    from .._util.progress import bar
     from ..checks import diagnose
     from ..scaler import scale_to_end
 
@@ -241,9 +242,9 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
         if k <= chunk:  # the first chunk: its time is mostly the compilation
             say(f"compiled and ran the first {k} periods in {time.perf_counter() - t0:.1f} s")
         elif u < float(scaler.path.u_end):
-            say(f"scaling: {k}/{total} periods, u = {u:.4g} of {float(scaler.path.u_end):.4g}")
+            say(f"scaling: {bar(k, total)} periods, u = {u:.4g} of {float(scaler.path.u_end):.4g}")
         else:
-            say(f"scaling: {k}/{total} periods, the path end reached")
+            say(f"scaling: {bar(k, total)} periods, the path end reached")
 
     tr = scale_to_end(scaler, law, n, chunk=chunk, progress=chunk_done)
     s = tr.samples

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._util.progress import bar
 from ..bounds import Limit
 from ..closedloop import ClosedLoop, Metrics, Sensor, simulate
 from ..dynamics import perturb_robot
@@ -158,7 +159,7 @@ def run_study(study: Study, progress: Callable[[str], None] | None = None, shard
         if progress is not None:
             done = start + keep
             rate = done / (time.perf_counter() - t0)
-            progress(f"  {done}/{study.n_samples} samples ({rate:.1f} samples/s, compile included)")
+            progress(f"  {bar(done, study.n_samples)} samples ({rate:.1f} samples/s, compile included)")
     metrics = jax.tree.map(lambda *xs: np.concatenate(xs), *out)
     return jax.tree.map(np.asarray, draws), metrics
 

@@ -33,7 +33,8 @@ def test_scale_writes_npz_with_the_documented_arrays(tmp_path, capsys):
     # and said what it was doing on stderr
     summary = printed.out
     assert "'horizon': 4000" in summary and "'periods_run': 3000" in summary, summary
-    assert "compiling the scaler step" in printed.err and "scaling: 2000/4000 periods" in printed.err
+    assert "compiling the scaler step" in printed.err
+    assert "scaling: [##########----------] 2000/4000 periods" in printed.err
     z = np.load(out)
     for k in ("t", "u", "du", "ddu", "dddu", "q", "dq", "ddq", "dddq",
               "du_min", "du_max", "ddu_min", "ddu_max", "dddu_min", "dddu_max"):
