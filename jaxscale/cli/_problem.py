@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import pathlib
 import time
 from typing import Any, NamedTuple
@@ -29,6 +30,21 @@ TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration",
 VELOCITY_CURVE = 512
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
 ROBOT_KEYS = {"model", "joints", "hold"}
+
+
+def bytes_per_period(n_joints: int) -> int:
+    """An upper estimate of the bytes the command line keeps per control period: the samples of
+    :func:`~jaxscale.scale_to_end` (u̇ … u⃛, q … q⃛, τ, τ̇, the bounds, their binding rows, the
+    flags), their copy when the chunks are joined, and the .npz's arrays."""
+    return 3 * 8 * (48 + 8 * n_joints)
+
+
+def physical_memory() -> int | None:
+    """This machine's memory in bytes (None where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 class ProblemError(ValueError):
@@ -126,6 +142,13 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     else:
         raise ProblemError(f"path.kind: unknown kind {kind!r}; known: spline, rp_ellipse, thesis2, thesis3")
     n_joints = int(np.asarray(path(jnp.asarray(0.0))).shape[-1])
+    # refuse a horizon whose samples cannot fit, before anything is compiled or allocated
+    n_steps = int(math.ceil(duration / dt))
+    need, have = n_steps * bytes_per_period(n_joints), physical_memory()
+    if have is not None and need > have / 2:
+        raise ProblemError(f"duration: {duration:g} s at dt {dt:g} s is {n_steps:.3g} periods, whose samples would "
+                           f"need ~{need / 1e9:.3g} GB, more than half of this machine's {have / 1e9:.3g} GB; "
+                           "shorten duration or raise dt (the run stops at the path end anyway)")
 
     tl = problem["time_law"]
     kind = _keys("time_law", tl, {"kind", "speed", "distance", "v_max", "a_max", "j_max"}).get("kind")
@@ -203,7 +226,7 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
         warnings.append("lookahead_points is 0 (the paper's estimator alone): the filter brakes only for the bounds "
                         "at the current state, so where a bound falls faster than it can brake a limit can be "
                         "exceeded (the run then exits 1); the default, 16, brakes ahead of time")
-    return Problem(scaler, law, int(math.ceil(duration / dt)), dt, names, tuple(notes), tuple(warnings))
+    return Problem(scaler, law, n_steps, dt, names, tuple(notes), tuple(warnings))
 
 
 CHUNK = 1000  # periods per compiled call of the command line's scan (it stops at the path end)
@@ -225,8 +248,10 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
     say = progress or (lambda msg: None)
     try:
         problem = json.loads(pathlib.Path(src).read_text())
-    except (OSError, json.JSONDecodeError) as err:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ProblemError(f"cannot read it: {err}") from err
+    except RecursionError as err:
+        raise ProblemError("cannot read it: its JSON is nested too deeply") from err
     say(f"loading {src}")
     built = build(problem, pathlib.Path(src).parent)
     scaler, law, n = built.scaler, built.law, built.n_steps

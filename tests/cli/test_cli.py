@@ -183,3 +183,32 @@ def test_limits_from_the_model_need_a_robot():
         _problem.build({**GOOD, "limits": {"from_model": True}})
     with pytest.raises(_problem.ProblemError, match="limits.from_model: expected true or false"):
         _problem.build({**GOOD, "robot": "rp", "limits": {"from_model": "yes"}})
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[" * 100000 + "]" * 100000, "nested too deeply"),
+    ("[1, 2]", "problem: expected an object"),
+    ('{"path": ', "cannot read it"),
+    (json.dumps({**GOOD, "duration": 1e9, "dt": 1e-6}), "duration: 1e+09 s at dt 1e-06 s is 1e+15 periods"),
+    (json.dumps({**GOOD, "dt": "0.001"}), "dt: expected a number"),
+    (json.dumps({**GOOD, "path": []}), "path: expected an object"),
+    (json.dumps({**GOOD, "path": {"kind": "spline", "waypoints": "many"}}), "path.waypoints"),
+    (json.dumps({**GOOD, "path": {"kind": "spline", "waypoints": [[0, 0], [1]]}}), "path.waypoints"),
+    (json.dumps({**GOOD, "limits": {"qd": 5}}), "limits.qd"),
+    (json.dumps({**GOOD, "limits": []}), "limits: expected an object"),
+    (json.dumps({**GOOD, "time_law": {"kind": 3}}), "time_law.kind"),
+    (json.dumps({**GOOD, "time_law": {"kind": "double_s", "distance": "far"}}), "time_law.distance"),
+    (json.dumps({**GOOD, "lookahead_points": "16"}), "lookahead_points"),
+    (json.dumps({**GOOD, "robot": 5}), "robot: expected a built-in name or a file"),
+    (json.dumps({**GOOD, "robot": {"model": "rp", "hold": [1]}}), "robot.hold: expected an object"),
+    (json.dumps({**GOOD, "robot": {"model": "rp", "joints": ["theta1"], "hold": {"d2": "x"}}}), "robot.hold.d2"),
+])
+def test_hostile_problem_files_get_one_line_and_no_output(tmp_path, capsys, text, key):
+    path = tmp_path / "problem.json"
+    path.write_text(text)
+    out = tmp_path / "out.npz"
+    assert cli.main(["scale", str(path), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"jaxscale scale: error: {path}: "), err
+    assert key in err and "Traceback" not in err, err
+    assert not out.exists()
