@@ -9,8 +9,6 @@ import numpy as np
 from ._limits import JointLimits, Limit, limit
 
 FIELDS = JointLimits._fields  # qd, qdd, qddd, tau, taud
-# what a model file can state: MJCF and URDF give no acceleration, jerk or torque-rate limits
-_IN_MODEL = {"qd": "URDF <limit velocity>", "tau": "actuator force ranges"}
 
 
 class ModelLimits(NamedTuple):
@@ -66,22 +64,24 @@ def model_limits(robot, *, qd=None, qdd=None, qddd=None, tau=None, taud=None) ->
     n = robot.n_dof
     names = robot.joint_names
     given = dict(qd=qd, qdd=qdd, qddd=qddd, tau=tau, taud=taud)
+    # what a model file can state, per joint (None: not there) and where it came from; MJCF and
+    # URDF give no acceleration, jerk or torque-rate limits
+    in_model = {"qd": ([None if v is None else (-v, v) for v in info.qd], "URDF <limit velocity>"),
+                "tau": (info.tau, "; ".join(sorted({f for f in info.tau_from if f})))}
     out, source, missing = {}, {}, []
     for key in FIELDS:
         if given[key] is not None:
             out[key] = _given(key, given[key], n)
             source[key] = "given"
             continue
-        per_joint = {"qd": [None if v is None else (-v, v) for v in info.qd],
-                     "tau": list(info.tau)}.get(key)
-        if per_joint is None or all(r is None for r in per_joint):
+        per_joint, origin = in_model.get(key, ((), ""))
+        if all(r is None for r in per_joint):  # an empty tuple too: nothing in the model
             missing.append(key)
             continue
         lo = np.array([-np.inf if r is None else r[0] for r in per_joint])
         hi = np.array([np.inf if r is None else r[1] for r in per_joint])
         out[key] = limit(lo, hi)
-        froms = sorted({f for f in info.tau_from if f}) if key == "tau" else [_IN_MODEL[key]]
-        source[key] = "model: " + "; ".join(froms)
+        source[key] = f"model: {origin}"
         missing += [f"{key}: joint {names[k]!r}" for k, r in enumerate(per_joint) if r is None]
     lo, hi = (np.asarray(x, float) for x in robot.joint_range())
     return ModelLimits(JointLimits(**out), limit(lo, hi), source, tuple(missing))

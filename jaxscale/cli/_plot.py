@@ -81,11 +81,12 @@ def plot_result(data: Mapping[str, np.ndarray], out: str | pathlib.Path, title: 
         lim = np.asarray(data[f"limit_{lim_key}"], float)
         x = np.asarray(data[key], float)
         finite = np.all(np.isfinite(lim), axis=0)
+        y = band(x, np.where(finite, lim, [[-1.0], [1.0]]))  # a joint without a limit is not drawn
         for k in range(n):
             if not finite[k]:
                 free.append(f"{lab} of {names[k]}")
                 continue
-            axis.plot(t, band(x[:, k:k + 1], lim[:, k:k + 1])[:, 0], lw=0.9, color=colours(k % 10), label=names[k])
+            axis.plot(t, y[:, k], lw=0.9, color=colours(k % 10), label=names[k])
         for y in (-1.0, 1.0):
             axis.axhline(y, color="k", ls="--", lw=0.8)
         axis.set_ylim(-1.25, 1.25)

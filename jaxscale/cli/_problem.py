@@ -280,15 +280,17 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
     data.update({name: getattr(s.bounds, name) for name in s.bounds._fields})
     data["binding_kind"], data["binding_joint"] = s.binding.kind, s.binding.joint
     data["empty"] = s.empty
-    data["joint_names"] = np.array(built.joint_names)
-    limits = {f"limit_{k}": np.stack([np.asarray(v.lo, float), np.asarray(v.hi, float)])
-              for k, v in scaler.limits._asdict().items() if v is not None}
     if s.extra is not None:
         data["tau"], data["dtau"] = s.extra.tau, s.extra.dtau
-    data = {k: v if k == "joint_names" else v[:end] for k, v in data.items()}
+    data = {k: v[:end] for k, v in data.items()}
     if not all(np.all(np.isfinite(v)) for v in data.values() if v.dtype.kind == "f"):
         raise ProblemError("result: non-finite values in the scaled trajectory")
-    data.update({k: np.broadcast_to(v, (2, len(built.joint_names))) for k, v in limits.items()})
+    # beside the samples: the joints' names and each limit's [lo, hi] per joint (±inf allowed)
+    data["joint_names"] = np.array(built.joint_names)
+    n_joints = len(built.joint_names)
+    data.update({f"limit_{k}": np.broadcast_to(np.stack([np.asarray(v.lo, float), np.asarray(v.hi, float)]),
+                                                (2, n_joints))
+                 for k, v in scaler.limits._asdict().items() if v is not None})
     np.savez(out, **data)
     if plot is not None:
         from ._plot import plot_result

@@ -54,14 +54,13 @@ class ModelInfo:
     """What :func:`compile_model` read from the model beside its dynamics (hashable: a
     :class:`~jaxscale.Robot` meta field). Per-joint tuples follow the path's joints.
 
-    source: the file, the built-in name or ``"<xml>"``; joints: the path's joint names;
+    joints: the path's joint names;
     held: (name, position) of each joint held fixed (None: a free or ball joint, held where
     the model places it); qd: the velocity limit per joint where the file gives one (URDF),
     else None; tau: the generalised-force range per joint read from the model, else None;
     tau_from: where each range came from ("" for none); dropped: asset files that were missing and left out.
     """
 
-    source: str
     joints: tuple[str, ...]
     held: tuple[tuple[str, float | None], ...] = ()
     qd: tuple[float | None, ...] = ()
@@ -357,5 +356,5 @@ def compile_model(src: str | pathlib.Path, *, joints=None, hold=None) -> tuple[m
     vel = _urdf_velocity(path)
     tau, tau_from = _force_ranges(m)
     final = tuple(m.joint(j).name for j in range(m.njnt))
-    info = ModelInfo(name, final, held, tuple(vel.get(n) for n in final), tau, tau_from, tuple(dropped))
+    info = ModelInfo(final, held, tuple(vel.get(n) for n in final), tau, tau_from, tuple(dropped))
     return m, info

@@ -112,8 +112,8 @@ class Robot:
     @property
     def joint_names(self) -> tuple[str, ...]:
         """The path's joints as the model names them (``joint k`` where it names none)."""
-        names = self.info.joints if self.info is not None else ()
-        return tuple(n or f"joint {k}" for k, n in enumerate(names)) or tuple(f"joint {k}" for k in range(self.n_dof))
+        names = self.info.joints if self.info is not None else ("",) * self.n_dof
+        return tuple(n or f"joint {k}" for k, n in enumerate(names))
 
     def inverse_dynamics(self, q, dq, ddq) -> Array:
         """ID(q, q̇, q̈): generalised forces, smooth Coulomb friction included."""
