@@ -100,8 +100,7 @@ def row_interval(c, d, lo, hi):
     admissible x all lie beyond ±BIG (the "no limit" value) is that c = 0 case, returned as
     (−BIG, BIG, empty): such a c is rounding noise on a coefficient that is zero (a joint at
     an inflection of its path, f'' = 0), and the row, violated at every x a filter can reach,
-    must not bound x by ±(hi − d)/c ~ 1e19 — two such rows with noise of opposite signs
-    crossed S⁻ > S⁺ where the same arithmetic in another order gave c = 0 exactly.
+    bounds nothing.
     """
     pos, neg = c > 0, c < 0
     zero = ~(pos | neg)
