@@ -190,6 +190,8 @@ def main() -> None:
     ap.add_argument("--k", type=int, default=10)
     ap.add_argument("--lookaheads", type=int, nargs="*", default=[0, 16])
     ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
+    ap.add_argument("--curve", type=int, default=0,
+                    help="points of the velocity curve (js.with_velocity_curve) where the look-ahead is on; 0: none")
     ap.add_argument("--variants", nargs="*", default=["jit", "aot", "compile_step", "compile_step-noloop"],
                     choices=["jit", "aot", "compile_step", "compile_step-noloop"])
     ap.add_argument("--sync", action="store_true", help="jax_cpu_enable_async_dispatch off")
@@ -219,6 +221,8 @@ def main() -> None:
         for dyn in a.dynamics:
             for la in a.lookaheads:
                 sc = problem(name, la, dyn)
+                if la > 0 and a.curve:
+                    sc = js.with_velocity_curve(sc, a.curve)
                 dyn = sc.robot.dynamics  # the form "rnea" took (rnea_form)
                 for variant in a.variants:
                     res = fns[variant](sc, a.steps)

@@ -1,9 +1,11 @@
-"""The velocity curve: R⁺ sampled once along the whole path, and the braking targets the
-look-ahead reads from it."""
+"""The path's plan: the velocity curve (R⁺ sampled once along the whole path) with the
+speed terms at its cells' ends, and what the look-ahead reads from them (braking targets,
+the velocity bound and the speed terms at a point)."""
 
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -12,7 +14,9 @@ from jax import lax
 from ..path import path_derivatives
 from ._config import Config
 from ._feasibility import velocity_bound
-from ._sources import speed_terms_of
+from ._sources import has_speed_terms, speed_terms_of
+
+Array = jax.Array
 
 
 def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config:
@@ -28,11 +32,20 @@ def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config
     and with a torque-rate margin row before a spline knot R⁺ can dip over 0.001 of u
     (a recorded case of ``tests/data/property_cases_rp.json``). ``refine`` samples per
     cell find such dips without adding braking targets. Jittable and differentiable;
-    compute it again (inside the traced function) when the limits, ψ or the model change.
-    Cost: (n − 1)·refine + 1 feasibility searches once; per step, a minimum over each
-    cell's samples and 3 × (128 + ⌈(n − 1)/8⌉) closed-form braking speeds (3(n − 1) for
-    n ≤ 148): the 128 cells from u_{k+1} on one by one, those beyond in conservative
-    blocks of 8 (``curve_targets``).
+    compute it again (inside the traced function) when the path, the limits, ψ or the
+    model change.
+
+    With torque rows it also tabulates the speed terms at the cells' ends (``curve_terms``,
+    :class:`TermTable`). The two are the path's plan: the look-ahead reads the velocity
+    bound (:func:`curve_bound`) and the speed terms (:func:`table_terms`) at its preview
+    and ramp points from them instead of a feasibility search and two inverse-dynamics
+    evaluations at each.
+
+    Cost: (n − 1)·refine + 1 feasibility searches and n mass matrices once; per step, a
+    minimum over each cell's samples and 3 × (128 + ⌈(n − 1)/8⌉) closed-form braking speeds
+    (3(n − 1) for n ≤ 148): the 128 cells from u_{k+1} on one by one, those beyond in
+    conservative blocks of 8 (``curve_targets``). Memory: n·(6 + dof)·dof numbers for the
+    table (a 512-point curve for a 7-DOF arm: 0.36 MB in float64).
     """
     if n < 2:
         raise ValueError(f"n: the velocity curve needs at least 2 points, got {n}")
@@ -47,7 +60,86 @@ def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config
         d = path_derivatives(scaler.path, u_)
         return velocity_bound(scaler, d, jnp.zeros_like(u_), speed_terms_of(scaler, d))
 
-    return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u), curve_refine=refine)
+    # the speed terms at the cells' ends are evaluated again there: kept from the samples'
+    # searches, all (n − 1)·refine + 1 of them would be held at once (for a batch of paths
+    # on a GPU, tens of GB)
+    table = speed_table(scaler, u[::refine]) if has_speed_terms(scaler) else None
+    return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u), curve_refine=refine, curve_terms=table)
+
+
+class TermTable(NamedTuple):
+    """The speed terms on the velocity curve's cell ends, read by :func:`table_terms`.
+
+    ``st``: :class:`~jaxscale.bounds.SpeedTerms` with a leading axis over the cells' ends,
+    and ``mass``: M(q) there. Along the path b = M(q)·f″ + c(q, f′) and, where ``st`` has
+    u-derivatives, a1' = Ṁ·f′ + M(q)·f″ and b' = M(q)·f‴ + (terms in f′ and f″): the
+    table holds b − M·f″, a1' − M·f″ and b' − M·f‴, so that the parts that jump or kink
+    where f‴ jumps (a cubic spline's knots) are added back at the point with the point's
+    own f″ and f‴, and what is interpolated has no jump.
+    """
+
+    st: object
+    mass: Array | None
+
+
+def speed_table(scaler: Config, u) -> TermTable:
+    """The :class:`TermTable` at ``u`` (the cells' ends)."""
+    robot = scaler.robot
+
+    def at(u_):
+        d = path_derivatives(scaler.path, u_)
+        eye = jnp.eye(d.f.shape[-1], dtype=d.f.dtype)
+        return speed_terms_of(scaler, d), jax.vmap(lambda e: robot.mass_times(d.f, e))(eye), d.f2, d.f3
+
+    st, mass, f2, f3 = jax.vmap(at)(u)  # M(q) symmetric: its rows are M·eᵢ
+    times = lambda x: jnp.einsum("kij,kj->ki", mass, x)  # noqa: E731
+    st = st._replace(b=st.b - times(f2))
+    if st.da1 is not None:
+        st = st._replace(da1=st.da1 - times(f2), db=st.db - times(f3))
+    return TermTable(st, mass)
+
+
+def table_terms(scaler: Config, u, d):
+    """The speed terms at u (path derivatives d there), interpolated linearly in the plan's
+    :class:`TermTable` (``scaler.curve_terms``) between the ends of the cell holding u, the
+    parts in f″ and f‴ completed at u. The look-ahead reads its preview and ramp points'
+    speed terms here instead of two inverse-dynamics evaluations and a jvp per point."""
+    tb = scaler.curve_terms
+    m = tb.st.a1.shape[0] - 1
+    x = u * (m / jnp.asarray(scaler.path.u_end, tb.st.a1.dtype))
+    j = jnp.clip(jnp.floor(x), 0, m - 1).astype(jnp.int32)
+    t = jnp.clip(x - j, 0.0, 1.0)
+
+    def lerp(a):
+        return a[j] + t * (a[j + 1] - a[j])
+
+    st, mass = jax.tree.map(lerp, tb.st), lerp(tb.mass)
+    st = st._replace(b=st.b + mass @ d.f2)
+    if st.da1 is not None:
+        st = st._replace(da1=st.da1 + mass @ d.f2, db=st.db + mass @ d.f3)
+    return st
+
+
+def curve_cells(scaler: Config):
+    """The least R⁺ sample of each braking cell of ``scaler.velocity_curve`` (its
+    ``curve_refine`` + 1 samples, both ends included), one value per cell."""
+    c, k = scaler.velocity_curve, scaler.curve_refine
+    return jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
+
+
+def curve_bound(scaler: Config, u):
+    """R⁺ at each u read from the plan: the lesser of the two samples of the velocity curve
+    on either side of u (the last two at u_end and beyond, the first two below 0).
+
+    It is the velocity bound :func:`~jaxscale.bounds._feasibility.velocity_bound` gives at
+    u, to the curve's sampling and on the low side of it: at most both samples around u.
+    The look-ahead reads its preview and ramp points' bound here instead of searching each.
+    """
+    c = scaler.velocity_curve
+    m = c.shape[-1] - 1
+    x = u * (m / jnp.asarray(scaler.path.u_end, c.dtype))
+    j = jnp.clip(jnp.floor(x), 0, m - 1).astype(jnp.int32)
+    return jnp.minimum(c[j], c[j + 1])
 
 
 def curve_grid(scaler: Config, n: int, dtype):
@@ -86,7 +178,7 @@ def curve_targets(scaler: Config, u_next, u_last):
     # only the cell holding u_{k+1} is masked, on its k + 1 samples, and takes R⁺
     # interpolated at u_{k+1} (the same pair of samples as on the whole grid). Cells wholly
     # behind u_{k+1} have no sample ahead: +inf (and not active).
-    cells = jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
+    cells = curve_cells(scaler)
     j = jnp.sum(ug[1:-1] <= u_next)  # the cell holding u_{k+1} (or the last cell)
     uc, cc = lax.dynamic_slice_in_dim(uf, j * k, k + 1), lax.dynamic_slice_in_dim(c, j * k, k + 1)
     mine = jnp.minimum(jnp.min(jnp.where(uc > u_next, cc, jnp.inf)), jnp.interp(u_next, uc, cc))

@@ -13,7 +13,7 @@ from ..path import path_derivatives
 from ._at_speed import acc_interval, jerk_rows_at
 from ._braking import max_speed_to_brake
 from ._config import Config
-from ._curve import curve_targets
+from ._curve import curve_bound, curve_targets, table_terms
 from ._feasibility import velocity_bound
 from ._point import Point
 from ._rows import BoundsReport, Kind, Rows, intersect, lower_du_max, tag
@@ -98,6 +98,10 @@ def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     ``watch``: the u where the ramp's anticipated S⁺ was tightest at the last step, read
     again with the ramp's points while it lies inside the ramp (see below); the report's
     ``watch`` is where it is tightest now.
+
+    With a plan (``velocity_curve`` and ``curve_terms``, :func:`with_velocity_curve`) the
+    velocity bound and the speed terms at the preview and ramp points are read from it
+    (:func:`point_bound`, :func:`point_terms`); without one they are computed at each point.
     """
     # The preview geometry (where the points lie, the ramp shift s₀) depends on the current
     # u̇, ü; that dependence is cut from the gradient: through the filter's velocity guard
@@ -116,6 +120,24 @@ def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     v, s_lo, acc = cap_search(scaler, s, report.bounds, ramp, pv)
     report = anticipation(scaler, pt, s, report, ramp, pv, s_lo, acc)
     return lower_du_max(report, v, Kind.LOOKAHEAD)
+
+
+def point_bound(scaler: Config, u, d, du, st):
+    """R⁺ at a point u of the look-ahead (path derivatives d, speed terms st): read from the
+    plan where the scaler has one (:func:`~jaxscale.bounds._curve.curve_bound`, the lesser
+    of the velocity curve's two samples around u), else searched there (:func:`velocity_bound`)."""
+    if scaler.velocity_curve is not None:
+        return curve_bound(scaler, u)
+    return velocity_bound(scaler, d, du, st)
+
+
+def point_terms(scaler: Config, u, d):
+    """The speed terms at a point u of the look-ahead (path derivatives d): interpolated in
+    the plan's table where the scaler has one (:func:`~jaxscale.bounds._curve.table_terms`),
+    else evaluated there (None without torque rows)."""
+    if scaler.curve_terms is not None:
+        return table_terms(scaler, u, d)
+    return speed_terms_of(scaler, d)
 
 
 def _ramp(scaler: Config, s: _State, jerk_lo):
@@ -150,15 +172,15 @@ def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tup
 
     def terms_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        return d, speed_terms_of(scaler, d)
+        return d, point_terms(scaler, ui_, d)
 
     def jerk_at(d, st, v_, a_):
         rows, betas = jerk_rows_at(scaler, d, v_, st)
         return intersect([r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)])
 
-    def speed_at(d, st):
+    def speed_at(ui_, d, st):
         iv = acc_interval(scaler, d, v_peak, st)
-        return velocity_bound(scaler, d, du, st), iv.hi, iv.empty, iv.joint_hi
+        return point_bound(scaler, ui_, d, du, st), iv.hi, iv.empty, iv.joint_hi
 
     ramp_frac = jnp.arange(1, RAMP_POINTS + 1, dtype=u.dtype) / RAMP_POINTS  # the last: the ramp's end
     u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
@@ -175,8 +197,8 @@ def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tup
     # velocity and S⁺ at the 3 points inside the ramp (and S⁺ at the watch point, at the peak
     # speed as inside the ramp); at its end the jerk only
     inner = lambda x: jnp.concatenate([x[:RAMP_POINTS - 1], x[RAMP_POINTS:]])  # noqa: E731
-    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(jax.tree.map(inner, d_all), jax.tree.map(inner, st_all))
     u_ramp = inner(u_ramp)
+    w_ramp, r_hi, r_empty, r_jhi = jax.vmap(speed_at)(u_ramp, jax.tree.map(inner, d_all), jax.tree.map(inner, st_all))
     if watch is not None:
         # the watch point's flag (the last along axis 0) joins ~live: a select, not a scatter
         last = jnp.arange(r_empty.shape[0]).reshape((-1,) + (1,) * (r_empty.ndim - 1)) == r_empty.shape[0] - 1
@@ -202,15 +224,15 @@ def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
     ui = jnp.minimum(u + delta, u_end)
     delta = jnp.maximum(ui - s.u_next - s0, 0.0)
 
-    def point_terms(ui_):  # what does not depend on the speed braking passes a point with
+    def at_point(ui_):  # what does not depend on the speed braking passes a point with
         d = path_derivatives(scaler.path, ui_)
-        st = speed_terms_of(scaler, d)
+        st = point_terms(scaler, ui_, d)
         # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
         # will have been ramped to 0
         peak = acc_interval(scaler, d, ramp.v_peak, st)
-        return d, st, velocity_bound(scaler, d, du, st), (peak.hi, peak.joint_hi)
+        return d, st, point_bound(scaler, ui_, d, du, st), (peak.hi, peak.joint_hi)
 
-    d_pts, st_pts, w, (peak_hi, peak_joint) = jax.vmap(point_terms)(ui)
+    d_pts, st_pts, w, (peak_hi, peak_joint) = jax.vmap(at_point)(ui)
     w = jnp.where(ui >= u_end, 0.0, w)
     w = jnp.maximum(w, 0.0)
     rows_now, betas_now = jerk_rows_at(scaler, pt.d_p, jnp.maximum(du, 0.0), pt.st_p)

@@ -81,6 +81,12 @@ class Scaler:
       preview points (``None``: off).
     curve_refine: samples of ``velocity_curve`` per braking cell (static): a cell's target is
       the least R⁺ sampled in it, so that dips narrower than a cell are kept.
+    curve_terms: the speed terms on the velocity curve's cell ends
+      (:class:`~jaxscale.bounds._curve.TermTable`), set with it where torque rows are on:
+      the look-ahead reads R⁺ and the speed terms at its preview and ramp points from the
+      two (the per-path plan) instead of searching and evaluating the dynamics there. Build
+      both again (:func:`with_velocity_curve`, inside the traced function) when the path,
+      the limits, ψ or the model change.
     constraints: further constraint sources (:class:`~jaxscale.bounds.Source`, each a
       pytree), after the built-in ones (``js.bounds.sources``): a limit type of your own.
     """
@@ -100,6 +106,7 @@ class Scaler:
     tool_limits: ToolLimits | None = None
     velocity_curve: Array | None = None
     curve_refine: int = 1
+    curve_terms: Any = None
     constraints: tuple = ()
 
 
@@ -107,7 +114,7 @@ jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
                  "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve",
-                 "constraints"],
+                 "curve_terms", "constraints"],
     meta_fields=["predictive", "lookahead_points", "curve_refine"],
 )
 

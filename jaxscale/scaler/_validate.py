@@ -15,6 +15,7 @@ import numpy as np
 
 from .._util.checks import check_finite, concrete
 from ..bounds import Limit
+from ..bounds._sources import has_speed_terms
 from ..path import path_derivatives
 
 _GRID = 257  # samples of the path for the stop-point and joint-range checks
@@ -90,6 +91,15 @@ def check_scaler(scaler) -> None:
             raise ValueError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0")
         if concrete(curve) and not np.all(np.asarray(curve, float) >= 0):
             raise ValueError("velocity_curve: R⁺ samples must be >= 0 (NaN or a negative value found)")
+    table = scaler.curve_terms
+    if table is not None:
+        if curve is None:
+            raise ValueError("curve_terms: the plan's speed terms come with its velocity_curve; "
+                             "build both with js.with_velocity_curve(scaler, n)")
+        cells = (np.shape(curve)[-1] - 1) // scaler.curve_refine
+        if np.shape(table.st.a1)[-2] != cells + 1 or not has_speed_terms(scaler):
+            raise ValueError("curve_terms: does not match this scaler's velocity_curve and torque rows (built "
+                             "for another scaler?); build it again with js.with_velocity_curve(scaler, n)")
     if not concrete((scaler.dt, scaler.psi, scaler.lookahead_horizon, scaler.lookahead_safety, path.u_end)):
         return
     dt = np.asarray(scaler.dt, float)

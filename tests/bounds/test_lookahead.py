@@ -183,6 +183,35 @@ def test_velocity_curve_is_the_velocity_bound_on_its_grid():
     assert float(jax.grad(total)(1.0)) == pytest.approx(float(curve.sum()), rel=1e-10)
 
 
+def test_plan_table_gives_the_speed_terms_between_its_samples():
+    """The look-ahead's speed terms read from the plan (``curve_terms``) against the speed
+    terms evaluated at the point (two inverse dynamics and their jvp), on a spline with
+    three knots, RP with torque and torque-rate rows: exact at the cells' ends; between
+    them within linear interpolation's error over one of 127 cells (~cell²/8 times the
+    term's second derivative; b' also keeps a kink where f‴ jumps, ~cell/4 times the jump
+    of its slope)."""
+    from jaxscale.bounds import _curve, _sources
+
+    wp = np.asarray(js.paper.rp_ellipse()(0.0)) + np.random.default_rng(5).uniform(-0.4, 0.4, (5, 2))
+    sc = js.Scaler(js.spline_path(wp), js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead_points=6)
+    sc = js.with_velocity_curve(sc, 128, refine=2)
+    assert sc.curve_terms.mass.shape == (128, 2, 2)
+
+    def both(u):
+        d = js.path_derivatives(sc.path, u)
+        return _curve.table_terms(sc, u, d), _sources.speed_terms_of(sc, d)
+
+    ends = jnp.linspace(0.0, 1.0, 128)
+    got, want = jax.jit(jax.vmap(both))(ends)
+    for f in want._fields:
+        np.testing.assert_allclose(getattr(got, f), getattr(want, f), rtol=1e-9, atol=1e-9, err_msg=f)
+    u = jnp.asarray(np.random.default_rng(1).uniform(0.0, 1.0, 600))
+    got, want = jax.jit(jax.vmap(both))(u)
+    for f in want._fields:  # measured: ≤ 1e-3 of each term's largest value (b' next to a knot)
+        err = np.abs(np.asarray(getattr(got, f)) - np.asarray(getattr(want, f))).max()
+        assert err <= 2e-3 * np.abs(np.asarray(getattr(want, f))).max() + 1e-12, (f, err)
+
+
 def _brute_targets(c, n_cells, u_next, u_last):
     """Per cell of the grid: (position max(u_j, u_next), the least sample ahead of u_next — both
     ends included — and in the cell holding u_next the curve interpolated there, active)."""

@@ -89,7 +89,34 @@ def test_preview_points_and_their_velocity_bound(phases):
     np.testing.assert_allclose(ui, expect, rtol=1e-12)
     past = ui >= u_end
     assert np.all(w[past] == 0.0)
-    np.testing.assert_allclose(w[~past], np.maximum(np.asarray(out["wb"])[~past], 0.0), rtol=1e-12)
+    # read from the plan: the lesser of the two curve samples around each point
+    c = np.asarray(sc.velocity_curve)
+    x = ui * (c.size - 1) / u_end
+    j = np.clip(np.floor(x), 0, c.size - 2).astype(int)
+    np.testing.assert_array_equal(w[~past], np.maximum(np.minimum(c[j], c[j + 1]), 0.0)[~past])
+    # which is the velocity bound searched at the point, to the curve's sampling
+    wb = np.maximum(np.asarray(out["wb"]), 0.0)
+    rel = np.abs(w[~past] - wb[~past]) / np.maximum(wb[~past], 1e-9)
+    assert np.median(rel) < 0.02, np.median(rel)
+
+
+def test_preview_without_a_plan_searches_the_velocity_bound_at_each_point():
+    sc = _scaler(curve=False)
+    u, du, ddu = (x[:6] for x in _states(1))
+
+    @jax.jit
+    @jax.vmap
+    def run(u, du, ddu):
+        pt, report, s = _entry(sc, u, du, ddu)
+        ramp, _ = _lookahead.ramp_plan(sc, pt, s, report)
+        pv = _lookahead.preview(sc, pt, s, ramp)
+        wb = jax.vmap(lambda x: _feasibility.velocity_bound(sc, js.path_derivatives(sc.path, x), du, None))(pv.u)
+        return pv.u, pv.w, wb
+
+    ui, w, wb = (np.asarray(x) for x in run(u, du, ddu))
+    past = ui >= float(sc.path.u_end)
+    assert np.all(w[past] == 0.0)
+    np.testing.assert_allclose(w[~past], np.maximum(wb, 0.0)[~past], rtol=1e-12)
 
 
 def test_braking_bound_is_at_most_the_bound_where_no_distance_is_left(phases):
