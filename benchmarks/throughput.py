@@ -3,8 +3,9 @@
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
                                     [--dynamics rnea mjx] [--loops auto rolled unrolled]
 
-All five limits (torque and torque-rate rows of the MJX model), look-ahead 16, a batch of
-different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
+All five limits (torque and torque-rate rows of the MJX model), look-ahead 16 (with
+``--curve N`` each path's N-point velocity curve and speed-term table, built in the batch
+and timed with it), a batch of different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
 ``--steps`` periods by ``scale_batch`` (vmap, batch axis sharded over the visible devices).
 The first call (compile plus one run of the batch) is reported apart; the run time is the
 median of ``--repeats`` runs after it.
@@ -48,13 +49,16 @@ def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Sca
 
 
 def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea",
-            loops: str = "auto") -> tuple[float, float]:
+            loops: str = "auto", curve: int = 0) -> tuple[float, float]:
     sc = batch_scaler(name, batch, dtype, dynamics)
     law = js.constant_speed(2.0)
     law = jax.tree.map(lambda x: jnp.asarray(x, dtype), law)
     axes = (js.batch_axes(sc, "path"), None)
     u0 = jnp.asarray(0.0, dtype)
-    scale = lambda *args: js.scale(*args)  # noqa: E731  (a function of its own: no trace shared across --loops)
+
+    def scale(sc, *args):  # a function of its own: no trace shared across --loops
+        # the plan is built per path inside the batch and counted in the time
+        return js.scale(js.with_velocity_curve(sc, curve) if curve else sc, *args)
 
     def go():
         return jax.block_until_ready(js.studies.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))(
@@ -82,6 +86,8 @@ def main() -> None:
     ap.add_argument("--dtypes", nargs="*", default=["float32", "float64"])
     ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
     ap.add_argument("--loops", nargs="*", default=["auto"], choices=["auto", "rolled", "unrolled"])
+    ap.add_argument("--curve", type=int, default=0,
+                    help="points of each path's velocity curve (its plan, built inside the batch and timed); 0: none")
     a = ap.parse_args()
     print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
     print("| robot | dynamics | loops | dtype | batch | path-steps/s | first call: compile + run [s] |")
@@ -91,7 +97,7 @@ def main() -> None:
             for dt in a.dtypes:
                 for b in a.batches:
                     for lp in a.loops:
-                        rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp)
+                        rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp, a.curve)
                         print(f"| {name} | {dyn} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
 
 
