@@ -5,6 +5,7 @@ the velocity bound and the speed terms at a point)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
@@ -54,6 +55,15 @@ def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config
     if jnp.ndim(scaler.path.u_end) != 0:
         raise ValueError("scaler: its path is a batch (u_end has shape "
                          f"{jnp.shape(scaler.path.u_end)}); call with_velocity_curve inside jax.vmap")
+    curve, table = _plan(scaler, n, refine)
+    return dataclasses.replace(scaler, velocity_curve=curve, curve_refine=refine, curve_terms=table)
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _plan(scaler: Config, n: int, refine: int):
+    """(velocity curve, speed-term table or None) of :func:`with_velocity_curve`, as one
+    program: called eagerly, its vmapped searches and dynamics would run operation by
+    operation (for the 7-DOF arm, ~8 s more than compiled)."""
     u = curve_grid(scaler, (n - 1) * refine + 1, jnp.result_type(scaler.path.u_end, float))
 
     def at(u_):
@@ -64,7 +74,7 @@ def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config
     # searches, all (n − 1)·refine + 1 of them would be held at once (for a batch of paths
     # on a GPU, tens of GB)
     table = speed_table(scaler, u[::refine]) if has_speed_terms(scaler) else None
-    return dataclasses.replace(scaler, velocity_curve=jax.vmap(at)(u), curve_refine=refine, curve_terms=table)
+    return jax.vmap(at)(u), table
 
 
 class TermTable(NamedTuple):

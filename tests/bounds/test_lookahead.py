@@ -212,6 +212,29 @@ def test_plan_table_gives_the_speed_terms_between_its_samples():
         assert err <= 2e-3 * np.abs(np.asarray(getattr(want, f))).max() + 1e-12, (f, err)
 
 
+def test_plan_table_is_differentiable_in_the_model():
+    """The plan built inside a traced function follows the model: d/dk of the interpolated
+    speed terms at a point between the cells' ends, with the links' masses scaled by k,
+    against central differences of the same function (the table is rebuilt at each k)."""
+    from jaxscale.bounds import _curve
+
+    wp = np.asarray(js.paper.rp_ellipse()(0.0)) + np.random.default_rng(5).uniform(-0.4, 0.4, (5, 2))
+    base = js.Scaler(js.spline_path(wp), js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead_points=6)
+    u = jnp.asarray(0.4321)
+
+    def terms(k):
+        sc = dataclasses.replace(base, robot=js.perturb_robot(base.robot, mass=k))
+        sc = js.with_velocity_curve(sc, 16, refine=1)
+        st = _curve.table_terms(sc, u, js.path_derivatives(sc.path, u))
+        return jnp.concatenate([st.a1, st.b, st.da1, st.db])
+
+    g = jax.jacfwd(terms)(1.0)
+    h = 1e-5
+    fd = (terms(1.0 + h) - terms(1.0 - h)) / (2 * h)
+    assert np.max(np.abs(g)) > 0.1  # the masses move these terms
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-8)
+
+
 def _brute_targets(c, n_cells, u_next, u_last):
     """Per cell of the grid: (position max(u_j, u_next), the least sample ahead of u_next — both
     ends included — and in the cell holding u_next the curve interpolated there, active)."""
