@@ -259,7 +259,7 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
         say(note)
     for w in built.warnings:
         (warn or say)(w)
-    say("compiling the scaler step (the first call only: about 1.5 minutes for a 7-DOF arm with look-ahead "
+    say("compiling the scaler step (the first call only: about 1 minute for a 7-DOF arm with look-ahead "
         "on 2 cores; less when the compilation cache holds it)")
     chunk, t0 = min(CHUNK, n), time.perf_counter()
 
