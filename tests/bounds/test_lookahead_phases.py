@@ -37,6 +37,15 @@ def _entry(sc, u, du, ddu):
     return pt, report, s
 
 
+def _to_preview(sc, u, du, ddu):
+    """The phases up to the preview, and the velocity bound searched at its points."""
+    pt, report, s = _entry(sc, u, du, ddu)
+    ramp, rep1 = _lookahead.ramp_plan(sc, pt, s, report)
+    pv = _lookahead.preview(sc, pt, s, ramp)
+    wb = jax.vmap(lambda x: _feasibility.velocity_bound(sc, js.path_derivatives(sc.path, x), du, None))(pv.u)
+    return pt, report, s, ramp, rep1, pv, wb
+
+
 @pytest.fixture(scope="module")
 def phases():
     sc = _scaler(curve=True)
@@ -44,13 +53,9 @@ def phases():
     @jax.jit
     @jax.vmap
     def run(u, du, ddu):
-        pt, report, s = _entry(sc, u, du, ddu)
-        ramp, rep1 = _lookahead.ramp_plan(sc, pt, s, report)
-        pv = _lookahead.preview(sc, pt, s, ramp)
+        pt, report, s, ramp, rep1, pv, wb = _to_preview(sc, u, du, ddu)
         v, s_lo, acc = _lookahead.cap_search(sc, s, report.bounds, ramp, pv)
         rep2 = _lookahead.anticipation(sc, pt, s, rep1, ramp, pv, s_lo, acc)
-        wb = jax.vmap(lambda x: _feasibility.velocity_bound(sc, js.path_derivatives(sc.path, x), du,
-                                                            None))(pv.u)
         return dict(report=report, ramp=ramp, rep1=rep1, pv_u=pv.u, pv_w=pv.w, pv_delta=pv.delta, v=v,
                     rep2=rep2, wb=wb)
 
@@ -104,16 +109,8 @@ def test_preview_without_a_plan_searches_the_velocity_bound_at_each_point():
     sc = _scaler(curve=False)
     u, du, ddu = (x[:6] for x in _states(1))
 
-    @jax.jit
-    @jax.vmap
-    def run(u, du, ddu):
-        pt, report, s = _entry(sc, u, du, ddu)
-        ramp, _ = _lookahead.ramp_plan(sc, pt, s, report)
-        pv = _lookahead.preview(sc, pt, s, ramp)
-        wb = jax.vmap(lambda x: _feasibility.velocity_bound(sc, js.path_derivatives(sc.path, x), du, None))(pv.u)
-        return pv.u, pv.w, wb
-
-    ui, w, wb = (np.asarray(x) for x in run(u, du, ddu))
+    pv, wb = jax.jit(jax.vmap(lambda *x: _to_preview(sc, *x)[-2:]))(u, du, ddu)
+    ui, w, wb = np.asarray(pv.u), np.asarray(pv.w), np.asarray(wb)
     past = ui >= float(sc.path.u_end)
     assert np.all(w[past] == 0.0)
     np.testing.assert_allclose(w[~past], np.maximum(wb, 0.0)[~past], rtol=1e-12)
