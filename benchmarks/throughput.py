@@ -1,12 +1,13 @@
 """Scaler throughput: path-steps/s against batch size, float32 and float64, RP and Panda-like arm.
 
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
-                                    [--dynamics rnea mjx] [--loops auto rolled unrolled]
+                                    [--dynamics rnea mjx] [--loops auto rolled unrolled] [--curve N]
 
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16 (with
 ``--curve N`` each path's N-point velocity curve and speed-term table, built in the batch
-and timed with it), a batch of different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
-``--steps`` periods by ``scale_batch`` (vmap, batch axis sharded over the visible devices).
+and timed with it), a batch of different paths (RP: ellipse axes × U(0.95, 1.05); Panda:
+random splines) scaled for ``--steps`` periods by ``scale_batch`` (vmap, batch axis
+sharded over the visible devices).
 The first call (compile plus one run of the batch) is reported apart; the run time is the
 median of ``--repeats`` runs after it.
 ``--loops`` traces the bisections rolled or unrolled (``auto``: by platform, the package's

@@ -115,10 +115,7 @@ def table_terms(scaler: Config, u, d):
     parts in f″ and f‴ completed at u. The look-ahead reads its preview and ramp points'
     speed terms here instead of two inverse-dynamics evaluations and a jvp per point."""
     tb = scaler.curve_terms
-    m = tb.st.a1.shape[0] - 1
-    x = u * (m / jnp.asarray(scaler.path.u_end, tb.st.a1.dtype))
-    j = jnp.clip(jnp.floor(x), 0, m - 1).astype(jnp.int32)
-    t = jnp.clip(x - j, 0.0, 1.0)
+    j, t = grid_cell(scaler, u, tb.st.a1.shape[0], tb.st.a1.dtype)
 
     def lerp(a):
         return a[j] + t * (a[j + 1] - a[j])
@@ -146,10 +143,17 @@ def curve_bound(scaler: Config, u):
     The look-ahead reads its preview and ramp points' bound here instead of searching each.
     """
     c = scaler.velocity_curve
-    m = c.shape[-1] - 1
-    x = u * (m / jnp.asarray(scaler.path.u_end, c.dtype))
-    j = jnp.clip(jnp.floor(x), 0, m - 1).astype(jnp.int32)
+    j, _ = grid_cell(scaler, u, c.shape[-1], c.dtype)
     return jnp.minimum(c[j], c[j + 1])
+
+
+def grid_cell(scaler: Config, u, n: int, dtype):
+    """(j, t): u lies in the interval [u_j, u_{j+1}] of n evenly spaced points over
+    [0, u_end], a fraction t ∈ [0, 1] of the way along it (the first interval below 0,
+    the last at u_end and beyond)."""
+    x = u * ((n - 1) / jnp.asarray(scaler.path.u_end, dtype))
+    j = jnp.clip(jnp.floor(x), 0, n - 2).astype(jnp.int32)
+    return j, jnp.clip(x - j, 0.0, 1.0)
 
 
 def curve_grid(scaler: Config, n: int, dtype):
