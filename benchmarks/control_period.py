@@ -19,7 +19,7 @@ each limit's range, as in ``toppra_compare.py``.
 Throughput: ``toppra_compare.throughput`` (the vmapped ``scale``, each path's scaler built
 inside the timed program, compiled ahead of time) on ``--batch`` jittered ellipses, with
 ceil(1.3 × T_TOPP-RA / T) periods a path; TOPP-RA's paths/s (q̇ + q̈, N = 100 grid, one path
-after another) in the same run, for the ratio of issue 6's CPU target. Also timed alone: the
+after another) in the same run, for the ratio of the CPU throughput target. Also timed alone: the
 batch's velocity curves (``curve_rate``), a cost per path that no choice of T removes.
 """
 

@@ -2,6 +2,7 @@
 
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
                                     [--dynamics rnea mjx] [--loops auto rolled unrolled] [--curve N]
+                                    [--json F]
 
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16 (with
 ``--curve N`` each path's N-point velocity curve and speed-term table, built in the batch
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 
 from jaxscale._util.env import set_default_xla_flags
@@ -89,7 +91,9 @@ def main() -> None:
     ap.add_argument("--loops", nargs="*", default=["auto"], choices=["auto", "rolled", "unrolled"])
     ap.add_argument("--curve", type=int, default=0,
                     help="points of each path's velocity curve (its plan, built inside the batch and timed); 0: none")
+    ap.add_argument("--json", help="write the rows here, with a manifest")
     a = ap.parse_args()
+    rows = []
     print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
     print("| robot | dynamics | loops | dtype | batch | path-steps/s | first call: compile + run [s] |")
     print("|---|---|---|---|---|---|---|")
@@ -100,6 +104,12 @@ def main() -> None:
                     for lp in a.loops:
                         rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp, a.curve)
                         print(f"| {name} | {dyn} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
+                        rows.append({"robot": name, "dynamics": dyn, "loops": lp, "dtype": dt, "batch": b,
+                                     "steps": a.steps, "path_steps_per_s": rate, "first_call_s": comp})
+    if a.json:
+        from jaxscale.testing.results import write_result
+
+        write_result(a.json, "benchmarks/throughput.py", sys.argv[1:], {"rows": rows}, extra={"curve": a.curve})
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """jaxscale's minimum-time use against TOPP-RA: traversal time, limit violations, cost.
 
-    python benchmarks/toppra_compare.py [--panda-paths 3] [--batches 1 100 1000] [--grid 100]
+    python benchmarks/toppra_compare.py [--panda-paths 3] [--batches 1 100 1000] [--grid 100] [--json F]
 
 The problems, the limit sets, both methods' runs and the re-check outside either are those of
 :mod:`jaxscale.testing.peers` (its docstring says what each is).
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 
 from jaxscale._util.env import set_default_xla_flags
@@ -82,12 +83,14 @@ def main() -> None:
     ap.add_argument("--skip-quality", action="store_true")
     ap.add_argument("--safety", type=float, default=1.0, help="Scaler.lookahead_safety")
     ap.add_argument("--curve", type=int, default=CURVE, help="points of the velocity curve; 0: none")
+    ap.add_argument("--json", help="write the quality and throughput rows here, with a manifest")
     a = ap.parse_args()
     SAFETY, CURVE = a.safety, a.curve
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}, toppra grid N = {a.grid}, "
           f"look-ahead safety {a.safety}, feasibility margin {a.margin}, velocity curve {a.curve}")
     probs = [p for p in problems(a.panda_paths) if p["name"] in a.problems]
     keys = ("qd", "qdd", "qddd", "tau", "taud")
+    quality, rates = [], []
     if not a.skip_quality:
         print("\n| robot | path | limits | TOPP-RA T [s] | jaxscale T [s] | ratio | TOPP-RA s/path | "
               "TOPP-RA violations (q̇ q̈ q⃛ τ τ̇) | jaxscale violations (q̇ q̈ q⃛ τ τ̇) | FD q̇ err |")
@@ -102,20 +105,33 @@ def main() -> None:
                     ratio = T_j / T_t if T_t else float("nan")
                     print(f"| {prob['name']} | {i} | {which} | {T_t or float('nan'):.3f} | {T_j:.3f} | {ratio:.3f} | "
                           f"{sec:.4f} | {fmt(v_t)} | {fmt(v_j)} | {v_j['fd_qd']:.1e} |", flush=True)
+                    quality.append({"robot": prob["name"], "path": i, "limits": which, "toppra_T": T_t,
+                                    "jaxscale_T": T_j, "ratio": ratio, "toppra_s_per_path": sec,
+                                    "toppra_violations": v_t and {k: v_t[k] for k in keys},
+                                    "jaxscale_violations": {k: v_j[k] for k in keys}, "fd_qd_err": v_j["fd_qd"]})
     print("\n| robot | limits | method | batch | paths/s | compile [s] |")
     print("|---|---|---|---|---|---|")
     for prob in probs:
         path = prob["paths"][0]
-        secs = [run_toppra(path, prob, "va", a.grid)[1] for _ in range(max(3, a.repeats))]
-        print(f"| {prob['name']} | va | TOPP-RA | 1 (sequential) | {1 / statistics.median(secs):.1f} | — |")
-        secs = [run_toppra(path, prob, "vt", a.grid)[1] for _ in range(max(3, a.repeats))]
-        print(f"| {prob['name']} | vt | TOPP-RA | 1 (sequential) | {1 / statistics.median(secs):.1f} | — |", flush=True)
+        for which in ("va", "vt"):
+            secs = [run_toppra(path, prob, which, a.grid)[1] for _ in range(max(3, a.repeats))]
+            print(f"| {prob['name']} | {which} | TOPP-RA | 1 (sequential) | {1 / statistics.median(secs):.1f} | — |",
+                  flush=True)
+            rates.append({"robot": prob["name"], "limits": which, "method": "toppra", "batch": 1,
+                          "paths_per_s": 1 / statistics.median(secs), "compile_s": None})
         T_t = run_toppra(path, prob, "all", a.grid)[0] or 5.0
         n_steps = int(np.ceil(1.3 * T_t / DT))
         for b in a.batches:
             rate, comp = throughput(prob, "all", b, n_steps, a.repeats)
             print(f"| {prob['name']} | all five ({n_steps} steps) | jaxscale | {b} | {rate:.1f} | {comp:.0f} |",
                   flush=True)
+            rates.append({"robot": prob["name"], "limits": "all", "method": "jaxscale", "batch": b, "steps": n_steps,
+                          "paths_per_s": rate, "compile_s": comp})
+    if a.json:
+        from jaxscale.testing.results import write_result
+
+        write_result(a.json, "benchmarks/toppra_compare.py", sys.argv[1:], {"quality": quality, "throughput": rates},
+                     extra={"grid": a.grid, "safety": a.safety, "margin": a.margin, "curve": a.curve})
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Each module may import from its own block and from the blocks ranked below it, never from
 one ranked above: util → path, time law → dynamics → bounds → filter → scaler → closed loop →
-checks → paper → studies → cli → the package itself → testing (docs/design.md, "Layout").
+checks → paper → studies → cli → the package itself → testing (docs/dev/architecture.md).
 """
 
 import ast

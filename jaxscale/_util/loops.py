@@ -1,8 +1,8 @@
 """Fixed-round loops that suit each backend (the filter's and the bounds' bisections).
 
 On XLA:CPU an unbatched step is a chain of small kernels: a rolled loop keeps it short,
-and an unrolled body only adds kernels (an earlier session measured a step with its loops
-unrolled at 2.5× the time). On a GPU each round of a rolled loop costs at least a kernel
+and an unrolled body only adds kernels (a step with its loops
+unrolled was measured at 2.5× the time). On a GPU each round of a rolled loop costs at least a kernel
 launch and a device-to-host copy of its predicate: a look-ahead step runs ~1100 rounds in
 sequence (the filter's 40 bisections, each with a ramp-length search of up to 21, and four
 40-round feasibility searches), which matches the 6.6 ms per step measured for the Panda

@@ -35,7 +35,9 @@ def estimate_bounds(scaler: Config, u, du, ddu, measurement=None, watch=None) ->
     Args:
       scaler: the configuration (:class:`~jaxscale.Scaler`): path, control period, limits,
         ψ, robot and the options of each stage.
-      u, du, ddu: the filter's state at t_k.
+      u: the filter's state at t_k: u,
+      du: u̇,
+      ddu: ü.
       measurement: controller mode (:class:`~jaxscale.dynamics.Measurement`); the torque
         rows then describe the torque the controller commands at t_k for the set-point
         u_{k+1} (:mod:`jaxscale.closedloop`). None: model-based.

@@ -25,8 +25,11 @@ def kinematic_rows(f1, f2, f3, du, ddu, limits: JointLimits, path_limits: PathLi
     """Rows of the path's own limits and of the joints' velocity, acceleration and jerk limits.
 
     Args:
-      f1, f2, f3: f', f'', f''' at u, shape (..., n_joints).
-      du, ddu: the state (u̇, ü).
+      f1: f' at u, shape (..., n_joints).
+      f2: f'' at u, the same shape.
+      f3: f''' at u, the same shape.
+      du: the state's u̇.
+      ddu: the state's ü.
       limits: the joint limits (only qd, qdd, qddd are read).
       path_limits: the limits on u̇, ü, u⃛ themselves.
 

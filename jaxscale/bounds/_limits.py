@@ -12,6 +12,7 @@ Array = jax.Array
 
 # "No limit" is represented by this finite value, so gradients through rows stay finite.
 BIG = 1e10
+"""The "no limit" magnitude: limits and bounds are clipped to ±BIG, so ±inf means none."""
 
 
 class Limit(NamedTuple):
@@ -22,10 +23,14 @@ class Limit(NamedTuple):
 
 
 class JointLimits(NamedTuple):
-    """Joint limits, each a :class:`Limit` of shape (n_joints,) or None.
+    """Joint limits, each a :class:`Limit` of shape (n_joints,) or None (no limit).
 
-    qd: velocity, qdd: acceleration, qddd: jerk, tau: generalised force,
-    taud: generalised-force rate.
+    Attributes:
+      qd: joint velocity.
+      qdd: joint acceleration.
+      qddd: joint jerk.
+      tau: generalised force (torque rows: needs a robot).
+      taud: generalised-force rate (torque-rate rows: needs a robot).
     """
 
     qd: Limit | None = None

@@ -51,9 +51,12 @@ def model_limits(robot, *, qd=None, qdd=None, qddd=None, tau=None, taud=None) ->
 
     Args:
       robot: a :class:`~jaxscale.Robot` from :func:`~jaxscale.load_robot`.
-      qd, qdd, qddd, tau, taud: overrides, each a positive number or one per joint (the limit
-        is ±x) or a :class:`Limit` from :func:`limit` (asymmetric); None: from the model
-        where it has it.
+      qd: joint velocity limit: a positive number or one per joint (the limit is ±x) or a
+        :class:`Limit` from :func:`limit` (asymmetric); None: from the model where it has it.
+      qdd: joint acceleration limit, as ``qd``.
+      qddd: joint jerk limit, as ``qd``.
+      tau: torque limit, as ``qd``.
+      taud: torque-rate limit, as ``qd``.
     Returns:
       :class:`ModelLimits`: the :class:`JointLimits`, the position range, where each limit
       came from and what is missing.

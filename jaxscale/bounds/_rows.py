@@ -49,6 +49,9 @@ class Rows(NamedTuple):
 
 
 class Interval(NamedTuple):
+    """The intersection of a group of rows on one variable: [lo, hi], whether it is empty, and
+    the kind (:class:`Kind`) and joint of the row that sets each end."""
+
     lo: Array
     hi: Array
     empty: Array  # lo > hi, or a c = 0 row whose d is outside its limits
@@ -77,6 +80,10 @@ class Bounds(NamedTuple):
 
 
 class BoundsReport(NamedTuple):
+    """What the bounds estimator returns for one step: the bounds, which limit binds each,
+    which of the three intervals is empty, the jerk a ramp ü → 0 can count on
+    (``ramp_jerk``) and the look-ahead's watch point (``watch``)."""
+
     bounds: Bounds
     binding: Binding
     empty: Array  # (..., 3): velocity, acceleration, jerk interval empty
@@ -94,7 +101,7 @@ def _finite(x, dtype):
 
 
 def row_interval(c, d, lo, hi):
-    """Admissible x of one row lo ≤ c·x + d ≤ hi: (x_lo, x_hi, empty) (FORMULATION §2).
+    """Admissible x of one row lo ≤ c·x + d ≤ hi: (x_lo, x_hi, empty) (docs/theory/formulation.md §2).
 
     c = 0: every x where lo ≤ d ≤ hi, none (``empty``) where not. Invariant: a row whose
     admissible x all lie beyond ±BIG (the "no limit" value) is that c = 0 case, returned as

@@ -1,4 +1,4 @@
-"""Infeasibility diagnosis (issue 8): when, which joint, which limit, and what the scaler did."""
+"""Infeasibility diagnosis: when, which joint, which limit, and what the scaler did."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Scaling problems described in JSON (``jaxscale scale PROBLEM.json -o OUT.npz``).
 
-Format (docs/problem_format.md)::
+Format (docs/guide/problem_format.md)::
 
     {"robot": "rp" | "panda7" | "path/to/model.xml" | "path/to/robot.urdf"
             | {"model": "...", "joints": ["j1", ...], "hold": {"finger": 0.04}}, (optional)

@@ -1,7 +1,7 @@
 """Controller block: inverse-dynamics controller (20) and feedforward controller (FCPV).
 
 Both use an *estimated* robot model (:class:`~jaxscale.Robot`), which may differ from the
-plant's. With e = q_d − q (the stable sign, FORMULATION §3):
+plant's. With e = q_d − q (the stable sign, docs/theory/formulation.md §3):
 
 - IDC (20):  τ = ÎD(q, q̇, q̈_d) + K_p e + K_v ė   (model terms at the measured state);
 - FCPV:      τ = ÎD(q_d, q̇_d, q̈_d) + K_p e + K_v ė (model terms on the reference).
@@ -26,9 +26,10 @@ Array = jax.Array
 class Controller:
     """Joint-space controller (a pytree; ``feedforward`` is static).
 
-    model: the controller's (estimated) robot model.
-    kp, kv: gains per joint (torque per unit position / velocity error).
-    feedforward: False for the IDC (20), True for FCPV.
+    Attributes:
+      model: the controller's (estimated) robot model.
+      kp, kv: gains per joint (torque per unit position / velocity error).
+      feedforward: False for the IDC (20), True for FCPV.
     """
 
     model: Robot

@@ -39,6 +39,8 @@ jax.tree_util.register_dataclass(Plant, data_fields=["robot", "tau", "taud"], me
 
 
 class PlantState(NamedTuple):
+    """The plant's joint position and velocity and the torque it applied over the last period."""
+
     q: Array
     dq: Array
     tau: Array  # torque applied over the last period (the rate limiter's memory)
@@ -95,6 +97,8 @@ jax.tree_util.register_dataclass(Sensor, data_fields=["noise_std", "cutoff_hz"],
 
 
 class SensorState(NamedTuple):
+    """The sensor's memory: the low-pass filtered measured q̇ and the noise key."""
+
     dq_filtered: Array  # low-pass filtered measured q̇
     key: Array  # PRNG key of the velocity noise
 

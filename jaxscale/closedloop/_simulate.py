@@ -89,15 +89,16 @@ class Metrics(NamedTuple):
 class ClosedLoop:
     """Closed-loop configuration (a pytree; ``direct`` and ``curve_iterations`` are static).
 
-    scaler: path, limits, T and scaler options; its ``robot`` must be the controller's model
-      when torque limits are given (the torque rows describe the controller's law).
-    controller: IDC or FCPV with its estimated model and gains.
-    plant: the true robot and its actuator saturation.
-    sensor: velocity noise and q̈ estimation.
-    q0: initial plant position (None: on the path at u = 0).
-    direct: apply the time law without scaling (scenario (a)).
-    discrete_rate: the torque-rate rows bound (τ_k − τ_{k−1})/T of the commanded torque
-      (see :class:`~jaxscale.Measurement`); False: the continuous form (31) of the paper.
+    Attributes:
+      scaler: path, limits, T and scaler options; its ``robot`` must be the controller's model
+        when torque limits are given (the torque rows describe the controller's law).
+      controller: IDC or FCPV with its estimated model and gains.
+      plant: the true robot and its actuator saturation.
+      sensor: velocity noise and q̈ estimation.
+      q0: initial plant position (None: on the path at u = 0).
+      direct: apply the time law without scaling (scenario (a)).
+      discrete_rate: the torque-rate rows bound (τ_k − τ_{k−1})/T of the commanded torque
+        (see :class:`~jaxscale.Measurement`); False: the continuous form (31) of the paper.
     """
 
     scaler: Scaler

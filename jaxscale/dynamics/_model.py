@@ -33,6 +33,7 @@ import numpy as np
 
 _MODELS = pathlib.Path(__file__).parent / "models"
 BUILTIN_MODELS = {"rp": "rp.xml", "panda7": "panda7.xml"}
+"""The models shipped with the package, by the name :func:`load_robot` accepts."""
 _ON_PATH = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
 

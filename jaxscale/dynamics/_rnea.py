@@ -4,7 +4,7 @@ The dynamics path of :class:`jaxscale.Robot` for ``dynamics="rnea"`` (the defaul
 ID(q, q̇, q̈) as ``mjx.inverse`` with contacts and constraints off, written as a short chain
 of element-wise operations that XLA fuses into a few kernels (``mjx.inverse`` is generic: it
 supports every joint type and runs as many small kernels, which is what an online step and a
-GPU batch of small problems pay for; see docs/benchmarks.md).
+GPU batch of small problems pay for; docs/theory/dynamics.md).
 
 Spatial vectors are taken at the world origin (Featherstone's notation in world
 coordinates): a body's motion is (ω, v_O), v_O the velocity of the body-fixed point passing
@@ -28,7 +28,7 @@ Two forms of the same pass (equal to rounding, 1e-14 on the test models):
   bodies at once (sums over the tree's constant ancestry matrices). A program ~2.6× smaller
   for that step, compiled 4.5× faster, and an unbatched step with look-ahead ~2.3× faster; but
   torque + torque rate alone runs 2–5× slower per sample and a batched step ~15 % slower
-  (docs/benchmarks.md).
+  (docs/performance.md).
 
 The model's parameters are read from the ``mjx.Model`` at every call (they are pytree leaves:
 perturbed models batch with ``vmap``); only the tree's structure is static.

@@ -41,7 +41,7 @@ Array = jax.Array
 
 @dataclasses.dataclass(frozen=True)
 class Measurement:
-    """Controller mode: measured q, q̇, estimated q̈ and the controller's gains (FORMULATION §3).
+    """Controller mode: measured q, q̇, estimated q̈ and the controller's gains (docs/theory/formulation.md §3).
 
     ``feedforward=False``: the inverse-dynamics controller (20), whose model terms are
     evaluated at the measured state. ``True``: the feedforward controller with position and
@@ -67,8 +67,10 @@ jax.tree_util.register_dataclass(
 
 
 _RNEA = {"rnea_unrolled": _rnea.inverse, "rnea_compact": _rnea.inverse_compact}
-DYNAMICS = ("rnea", *_RNEA, "mjx")  # the values of load_robot(..., dynamics=)
-UNROLLED_MAX_DOF = 4  # the largest arm for which dynamics="rnea" is the unrolled pass (rnea_form)
+DYNAMICS = ("rnea", *_RNEA, "mjx")
+"""The values of ``load_robot(..., dynamics=)``."""
+UNROLLED_MAX_DOF = 4
+"""The largest arm for which ``dynamics="rnea"`` is the unrolled pass (:func:`rnea_form`)."""
 
 
 def rnea_form(n_dof: int) -> str:
@@ -244,7 +246,9 @@ def mj_model(robot_src: str | pathlib.Path, *, joints=None, hold=None) -> mujoco
     """The C-API model matching :func:`load_robot` (frictionloss zeroed, same flags).
 
     Args:
-      robot_src, joints, hold: as for :func:`load_robot`.
+      robot_src: as for :func:`load_robot`.
+      joints: as for :func:`load_robot`.
+      hold: as for :func:`load_robot`.
     Returns:
       the ``mujoco.MjModel`` whose ``mj_inverse`` the inverse dynamics reproduce.
     """

@@ -1,12 +1,12 @@
-"""The third-order nonlinear scaling filter (FORMULATION §4, FILTER.md §5).
+"""The third-order nonlinear scaling filter (docs/theory/filter.md).
 
 A variable-structure law picks the jerk u⃛ of a chain of three discrete integrators
-(exact zero-order hold on the jerk, FILTER.md §1) so that u tracks the reference u_d as
+(exact zero-order hold on the jerk, docs/theory/filter.md §1) so that u tracks the reference u_d as
 closely as the bounds
 
     R⁻ ≤ u̇ ≤ R⁺,   S⁻ ≤ ü ≤ S⁺,   U⁻ ≤ u⃛ ≤ U⁺
 
-allow. Structure (FILTER.md §5.0):
+allow. Structure (docs/theory/filter.md §5):
 
     a_pos   position law: exact discrete braking surface + one-step look-ahead (§5.3)
     a_vmax  upper velocity guard, a_vmin lower velocity guard (§5.2)
@@ -35,7 +35,7 @@ from ..timelaw import Reference
 Array = jax.Array
 
 # Acceleration bounds are capped at this many jerk steps (in the normalised z units of
-# FILTER.md §1.1): an acceleration bound that the jerk needs more than 2**20 steps to
+# docs/theory/filter.md §1.1): an acceleration bound that the jerk needs more than 2**20 steps to
 # reach is indistinguishable from none. It also sizes the integer search below.
 _RAMP_BITS = 21
 _Z_ACC_CAP = float(2**20)
@@ -71,7 +71,7 @@ def filter_init(u, du=0.0, ddu=0.0) -> FilterState:
 
 
 # --------------------------------------------------------------------------------------
-# Second-order building blocks (FILTER.md §2)
+# Second-order building blocks (docs/theory/filter.md §2)
 
 
 def _n_steps(x: Array) -> Array:
@@ -92,7 +92,7 @@ def _s2a(z: Array, rp: Array, rm: Array) -> Array:
 
 
 def _plateau_threshold(a: Array) -> Array:
-    """G(A): |ζ| ≥ G(A) ⇔ S2(ζ) reaches the plateau value A (FILTER.md §2)."""
+    """G(A): |ζ| ≥ G(A) ⇔ S2(ζ) reaches the plateau value A (docs/theory/filter.md §2)."""
     m = jnp.floor(a) + 1.0
     return m * (a - (m - 1.0) / 2.0)
 
@@ -130,7 +130,7 @@ def _ramp_length(lands, k_max: Array) -> Array:
 
 
 def _braking_displacement(g0, a0, rp, rm, ap, am):
-    """D(g, α): z1 displacement of the clamped braking law from (g, α) (FILTER.md §5.3).
+    """D(g, α): z1 displacement of the clamped braking law from (g, α) (docs/theory/filter.md §4).
 
     Closed form: one ramp at maximal jerk (its length found by integer bisection), a
     landing step, an optional plateau at ±A, then the on-curve tail.
@@ -198,7 +198,7 @@ def _bracketed_root(fn, lo, hi, iters: int) -> Array:
 
 
 def _position_law(z1, z2, z3, rp, rm, ap, am, iters: int):
-    """Next normalised error acceleration a′ (FILTER.md §5.3): root of S(a′) = 0."""
+    """Next normalised error acceleration a′ (docs/theory/filter.md §4, (K5)): root of S(a′) = 0."""
 
     def surface(a, z1, z2, rp, rm, ap, am):
         g = z2 + a
@@ -228,7 +228,7 @@ def _position_law(z1, z2, z3, rp, rm, ap, am, iters: int):
 
 
 def _velocity_guard(v, a, v_t, jm, jp, T):
-    """Next acceleration that brings (u̇, ü) to (v_t, 0) in minimum time (FILTER.md §5.2)."""
+    """Next acceleration that brings (u̇, ü) to (v_t, 0) in minimum time (docs/theory/filter.md §3, (K4))."""
     U = jnp.maximum(jp, -jm)
     rp, rm = jp / U, -jm / U
     z = ((v - v_t) / T + a / 2.0) / (T * U)
@@ -255,7 +255,7 @@ def _iterations(dtype) -> int:
 
 def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du_max_rate=0.0,
                 ramp_jerk=None) -> FilterState:
-    """One step of the scaling filter (FILTER.md §5.4).
+    """One step of the scaling filter (docs/theory/filter.md §5, (K6)).
 
     Args:
       state: current (u, u̇, ü) (and last jerk, unused).
@@ -284,7 +284,7 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du
     eps = jnp.asarray(1e3 * jnp.finfo(dtype).tiny ** 0.5, dtype)
     v_lo, v_hi, a_lo, a_hi, j_lo, j_hi = _sanitize(Bounds(*(cast(x) for x in bounds)), eps)
 
-    # falling bound (FILTER.md §5.2 in error coordinates): e = u̇ − R⁺(t), ė = ü − Ṙ⁺, with
+    # falling bound (docs/theory/filter.md §3, in error coordinates): e = u̇ − R⁺(t), ė = ü − Ṙ⁺, with
     # R⁺(t_{k+1}) = R⁺ (the bound is for u̇_{k+1}), so the target now is R⁺ − Ṙ⁺·T
     rate = jnp.clip(cast(du_max_rate), -_BIG, 0.0)
     rate = jnp.where(v_hi >= _BIG, 0.0, rate)
@@ -300,7 +300,7 @@ def filter_step(state: FilterState, reference: Reference, bounds: Bounds, dt, du
     # it had planned u̇ < 0 (measured −4.8e-7 on the RP ellipse)
     a_vmax = jnp.minimum(a_vmax, jnp.maximum(a_fall, jnp.minimum(a_vmin, a_vmax)))
 
-    # Position law in error coordinates (FILTER.md §1.1, §5.3).
+    # Position law in error coordinates (docs/theory/filter.md §1.1, §4).
     jp_e, jm_e = j_hi - rj, j_lo - rj
     U = jnp.maximum(jnp.maximum(jp_e, -jm_e), eps)
     rp = jnp.maximum(jp_e, eps) / U

@@ -40,14 +40,14 @@ def _thesis3_fn(u, params):
 
 
 def thesis_path2(a_deg: float = 25.0, b_deg: float = 1.0) -> Path:
-    """Thesis Path 2 (FORMULATION §8), radians, u ∈ [0, 1]."""
+    """Thesis Path 2 (docs/theory/formulation.md §6), radians, u ∈ [0, 1]."""
     d = math.pi / 180.0
     params = {"theta0": jnp.asarray([8.0 * d, 3.0 * d]), "a": jnp.asarray(a_deg * d), "b": jnp.asarray(b_deg * d)}
     return Path(_thesis2_fn, params, jnp.asarray(1.0))
 
 
 def thesis_path3(a_deg: float = 20.0) -> Path:
-    """Thesis Path 3 (FORMULATION §8), radians, u ∈ [0, 1]."""
+    """Thesis Path 3 (docs/theory/formulation.md §6), radians, u ∈ [0, 1]."""
     d = math.pi / 180.0
     params = {"theta0": jnp.asarray([8.0 * d, 3.0 * d]), "a": jnp.asarray(a_deg * d)}
     return Path(_thesis3_fn, params, jnp.asarray(1.0))

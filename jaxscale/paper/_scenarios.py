@@ -1,4 +1,4 @@
-"""The paper's §V scenarios on the RP manipulator (FORMULATION §7), one call each.
+"""The paper's §V scenarios on the RP manipulator (docs/theory/formulation.md §6), one call each.
 
 Control period T = 1 ms; the plant is integrated by RK4 with 2 sub-steps (0.5 ms).
 
@@ -30,17 +30,26 @@ from ._paths import rp_ellipse
 Array = jax.Array
 
 SCENARIOS = ("direct", "gf_only", "full", "uncertain", "noise")
+"""The paper's §V scenarios (a)–(e): the time law applied directly, a torque-only scaler, the
+full scaler, an uncertain model, velocity noise."""
 DT = 1e-3
+"""The control period of the scenarios, s (the paper does not state one)."""
 N_STEPS = 6000
+"""The scenarios' horizon in control periods."""
 PLANT_SUBSTEPS = 2
-NOISE_STD = 2e-3  # rad/s, m/s: velocity noise of scenario (e)
-CUTOFF_HZ = 50.0  # low-pass filter of the q̈ estimate under noise (scenario (e))
+NOISE_STD = 2e-3
+"""Standard deviation of the velocity noise of scenario (e), rad/s and m/s."""
+CUTOFF_HZ = 50.0
+"""Cut-off of the low-pass filter of the q̈ estimate under noise (scenario (e)), Hz."""
 PAPER_ERRORS = {"direct": 8.557e-3, "gf_only": 4.698e-4, "full": 5.643e-4}
+"""The paper's maximum path errors (m) for scenarios (a)–(c), which the demo compares with."""
 LOOKAHEAD_POINTS = 16
+"""Preview points of the scenarios' look-ahead (not in the paper: without it a joint velocity
+limit is exceeded on the ellipse)."""
 
 
 def paper_time_law() -> TimeLaw:
-    """The paper's time law (42), with the third piece corrected to t + 1 (FORMULATION §7).
+    """The paper's time law (42), with the third piece corrected to t + 1 (docs/theory/formulation.md §6).
 
     u_d = 2t² (t < 0.5); 2t − 0.5 (< 1.5); t + 1 (< 3); 1.5t − 0.5 afterwards. u_d is
     continuous; u̇_d and ü_d jump.

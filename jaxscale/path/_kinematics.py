@@ -158,7 +158,7 @@ def forward_kinematics(chain: Chain, q) -> tuple[Array, Array]:
     Written with (3,) and (3, 3) arrays, not in the tuple algebra above (the RNEA's): an IK path
     takes this function through Newton steps, a Jacobian and three nested jvps (Taylor
     mode) at every point it is read, and the tuple form unrolls each of those into scalar
-    operations. Measured on the Panda tool line of ``examples/tool_space_scaling.py``
+    operations. Measured on the Panda tool line of ``examples/02_tool_space_scaling.py``
     (look-ahead 16, CPU): the step's StableHLO 18.0 M characters with tuples against 6.1 M,
     compile 498 s against 150 s, 10.4 against 9.3 ms per step.
     """

@@ -1,4 +1,4 @@
-"""Path generator: geometric paths q_d = f(u) and their u-derivatives (FORMULATION §1).
+"""Path generator: geometric paths q_d = f(u) and their u-derivatives (docs/theory/formulation.md §1).
 
 A :class:`Path` is a pytree: its parameters (and end ``u_end``) are leaves, the function
 ``fn(u, params)`` is static. A batch of paths of one kind is one ``Path`` whose leaves carry
@@ -69,6 +69,9 @@ class ToolDerivatives(NamedTuple):
 
 
 class PathDerivatives(NamedTuple):
+    """f(u) and its u-derivatives f', f'', f''' (each shape (..., n_joints)), with the tool
+    pose's derivatives when the path carries forward kinematics."""
+
     f: Array
     f1: Array
     f2: Array
@@ -101,7 +104,7 @@ def _nested3(g, u):
 
 
 def path_derivatives(path: Path, u) -> PathDerivatives:
-    """f(u), f'(u), f''(u), f'''(u) by three nested ``jax.jvp`` (FORMULATION §1) or the path's
+    """f(u), f'(u), f''(u), f'''(u) by three nested ``jax.jvp`` (docs/theory/formulation.md §1) or the path's
     own ``taylor`` rule, with the tool pose's derivatives (:class:`ToolDerivatives`) if the
     path has a tool."""
     u = jnp.asarray(u)

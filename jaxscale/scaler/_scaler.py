@@ -46,49 +46,50 @@ Array = jax.Array
 class Scaler:
     """Configuration of the online scaler (a pytree: arrays are leaves, ints are static).
 
-    path: the geometric path q_d = f(u).
-    limits: joint limits (velocity, acceleration, jerk, torque, torque rate).
-    path_limits: user limits on u̇, ü, u⃛.
-    dt: control period T. Limits are met at the samples; between them (a constant jerk over
-      each period) the motion can go over by a margin that grows with T: on the RP problem
-      in minimum-time use, ≤ 2.3e-6 of a range at 1 ms, ≤ 1.8e-3 at 20 ms, and at 50 ms an
-      interval empties (``benchmarks/control_period.py``).
-    psi: global factor ψ ∈ (0, 1] on the joint and path velocity limits (thesis ch. 2).
-    robot: dynamics model for the torque rows (``None``: kinematic rows only).
-    predictive: evaluate the velocity and acceleration rows at the predicted next state
-      (u_{k+1}, u̇_{k+1}), the state these bounds actually constrain, instead of at the
-      current one (the paper's choice). Removes the O(T) lag between bound and limit.
-    lookahead_points: number of preview points of the velocity look-ahead (0: off).
-    lookahead_horizon: preview length in seconds at the current speed u̇.
-    lookahead_safety: factor ∈ (0, 1] on the braking capability the look-ahead assumes.
-    feasibility_margin: κ ∈ [0, 1), or a negative value to switch it off. R⁺ is lowered to
-      the largest u̇ at which the acceleration interval [S⁻, S⁺] (joint acceleration,
-      torque and path rows along the path, and the jerk-margin rows below) still contains
-      [−κ m, κ m], with m the smaller of −S⁻ and S⁺ at u̇ = 0. It is the maximum-velocity
-      curve of the acceleration rows, with a margin (the thesis' local bound-scaling R̃⁺,
-      FILTER.md §8). Without it, the f''u̇² and Coriolis terms can make S⁻ > 0 at high
-      speed: the filter could then only accelerate.
-    jerk_margin: κ_j ∈ [0, 1), or negative to switch it off: the fraction of each two-sided
-      jerk-level limit (joint jerk, torque rate) kept free at u⃛ = 0, which bounds ü (the
-      thesis' thresholds Ũ on the jerk bounds, :func:`~jaxscale.bounds._authority.jerk_authority`). Without it, the
-      f'''u̇³ and torque-rate terms can make U⁻ > 0: the filter could then not brake.
-    tool_limits: limits on the tool's twist, acceleration and jerk (thesis (3.9)–(3.11));
-      the path must carry its tool pose (:func:`~jaxscale.ik_path`, :func:`~jaxscale.with_tool`).
-      ψ scales the tool velocity limits too.
-    velocity_curve: R⁺ (velocity rows lowered to R̃⁺) sampled on a uniform grid of u over
-      [0, u_end], set by :func:`with_velocity_curve`; the look-ahead then also brakes to
-      every cell of the grid in its horizon (``curve_refine`` samples each), not only to its
-      preview points (``None``: off).
-    curve_refine: samples of ``velocity_curve`` per braking cell (static): a cell's target is
-      the least R⁺ sampled in it, so that dips narrower than a cell are kept.
-    curve_terms: the speed terms on the velocity curve's cell ends
-      (:class:`~jaxscale.bounds._curve.TermTable`), set with it where torque rows are on:
-      the look-ahead reads R⁺ and the speed terms at its preview and ramp points from the
-      two (the per-path plan) instead of searching and evaluating the dynamics there. Build
-      both again (:func:`with_velocity_curve`, inside the traced function) when the path,
-      the limits, ψ or the model change.
-    constraints: further constraint sources (:class:`~jaxscale.bounds.Source`, each a
-      pytree), after the built-in ones (``js.bounds.sources``): a limit type of your own.
+    Attributes:
+      path: the geometric path q_d = f(u).
+      limits: joint limits (velocity, acceleration, jerk, torque, torque rate).
+      path_limits: user limits on u̇, ü, u⃛.
+      dt: control period T. Limits are met at the samples; between them (a constant jerk over
+        each period) the motion can go over by a margin that grows with T: on the RP problem
+        in minimum-time use, ≤ 2.3e-6 of a range at 1 ms, ≤ 1.8e-3 at 20 ms, and at 50 ms an
+        interval empties (``benchmarks/control_period.py``).
+      psi: global factor ψ ∈ (0, 1] on the joint and path velocity limits (thesis ch. 2).
+      robot: dynamics model for the torque rows (``None``: kinematic rows only).
+      predictive: evaluate the velocity and acceleration rows at the predicted next state
+        (u_{k+1}, u̇_{k+1}), the state these bounds actually constrain, instead of at the
+        current one (the paper's choice). Removes the O(T) lag between bound and limit.
+      lookahead_points: number of preview points of the velocity look-ahead (0: off).
+      lookahead_horizon: preview length in seconds at the current speed u̇.
+      lookahead_safety: factor ∈ (0, 1] on the braking capability the look-ahead assumes.
+      feasibility_margin: κ ∈ [0, 1), or a negative value to switch it off. R⁺ is lowered to
+        the largest u̇ at which the acceleration interval [S⁻, S⁺] (joint acceleration,
+        torque and path rows along the path, and the jerk-margin rows below) still contains
+        [−κ m, κ m], with m the smaller of −S⁻ and S⁺ at u̇ = 0. It is the maximum-velocity
+        curve of the acceleration rows, with a margin (the thesis' local bound-scaling R̃⁺,
+        docs/theory/bounds.md §5). Without it, the f''u̇² and Coriolis terms can make S⁻ > 0 at high
+        speed: the filter could then only accelerate.
+      jerk_margin: κ_j ∈ [0, 1), or negative to switch it off: the fraction of each two-sided
+        jerk-level limit (joint jerk, torque rate) kept free at u⃛ = 0, which bounds ü (the
+        thesis' thresholds Ũ on the jerk bounds, :func:`~jaxscale.bounds._authority.jerk_authority`). Without it, the
+        f'''u̇³ and torque-rate terms can make U⁻ > 0: the filter could then not brake.
+      tool_limits: limits on the tool's twist, acceleration and jerk (thesis (3.9)–(3.11));
+        the path must carry its tool pose (:func:`~jaxscale.ik_path`, :func:`~jaxscale.with_tool`).
+        ψ scales the tool velocity limits too.
+      velocity_curve: R⁺ (velocity rows lowered to R̃⁺) sampled on a uniform grid of u over
+        [0, u_end], set by :func:`with_velocity_curve`; the look-ahead then also brakes to
+        every cell of the grid in its horizon (``curve_refine`` samples each), not only to its
+        preview points (``None``: off).
+      curve_refine: samples of ``velocity_curve`` per braking cell (static): a cell's target is
+        the least R⁺ sampled in it, so that dips narrower than a cell are kept.
+      curve_terms: the speed terms on the velocity curve's cell ends
+        (:class:`~jaxscale.bounds._curve.TermTable`), set with it where torque rows are on:
+        the look-ahead reads R⁺ and the speed terms at its preview and ramp points from the
+        two (the per-path plan) instead of searching and evaluating the dynamics there. Build
+        both again (:func:`with_velocity_curve`, inside the traced function) when the path,
+        the limits, ψ or the model change.
+      constraints: further constraint sources (:class:`~jaxscale.bounds.Source`, each a
+        pytree), after the built-in ones (``js.bounds.sources``): a limit type of your own.
     """
 
     path: Path
@@ -322,7 +323,10 @@ def scale_to_end(scaler: Scaler, time_law: TimeLaw, max_steps: int, u0=0.0, t0=0
     gives with the same arguments, period by period.
 
     Args:
-      scaler, time_law, u0, t0: as for :func:`scale`.
+      scaler: as for :func:`scale`.
+      time_law: as for :func:`scale`.
+      u0: as for :func:`scale`.
+      t0: as for :func:`scale`.
       max_steps: the horizon's length at most, in periods.
       chunk: periods per call (positive).
       progress: called after each chunk with (periods done, max_steps, u reached).

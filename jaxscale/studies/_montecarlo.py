@@ -36,14 +36,15 @@ Range = tuple[float, float]
 class Study:
     """Distributions of a study (uniform on each range; all factors multiply nominal values).
 
-    mass, inertia: each plant body's mass / inertia × U(1 − r, 1 + r), bodies independent.
-    viscous, coulomb: the controller model's V₁, V₂ × U(lo, hi) (the paper's uncertain model:
-      viscous 0, Coulomb 0.5).
-    noise_std: velocity-noise standard deviation ~ U(lo, hi).
-    axes: ellipse semi-axes (0.4, 0.8) × U(lo, hi) (one factor per axis).
-    tau_scale: torque limits × U(lo, hi).
-    lookahead_points: the scaler's velocity look-ahead (the paper scenario's 16; 0 turns it
-      off, which also shortens compilation several-fold).
+    Attributes:
+      mass, inertia: each plant body's mass / inertia × U(1 − r, 1 + r), bodies independent.
+      viscous, coulomb: the controller model's V₁, V₂ × U(lo, hi) (the paper's uncertain model:
+        viscous 0, Coulomb 0.5).
+      noise_std: velocity-noise standard deviation ~ U(lo, hi).
+      axes: ellipse semi-axes (0.4, 0.8) × U(lo, hi) (one factor per axis).
+      tau_scale: torque limits × U(lo, hi).
+      lookahead_points: the scaler's velocity look-ahead (the paper scenario's 16; 0 turns it
+        off, which also shortens compilation several-fold).
     """
 
     n_samples: int = 1000

@@ -8,7 +8,7 @@ padding is dropped from the result. Per-sample results do not depend on the devi
 (each sample is computed independently; tested with 4 host devices).
 
 Across hosts, call ``jax.distributed.initialize()`` first on every process: ``jax.devices()``
-then lists the devices of all hosts and the same mesh spans them (see docs/design.md).
+then lists the devices of all hosts and the same mesh spans them (docs/dev/architecture.md).
 """
 
 from __future__ import annotations

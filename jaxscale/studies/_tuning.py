@@ -43,6 +43,9 @@ from ._montecarlo import Draws, sample_closed_loop
 
 
 class Weights(NamedTuple):
+    """Weights of the tuning objective's terms next to the mean path error: the lag
+    (u_d − u)⁺² and the squared excess of commanded |τ|, |τ̇| over their limits."""
+
     lag: float = 1.0
     penalty: float = 1.0
 

@@ -76,6 +76,7 @@ STEPS = {"panda7": 6000, "rp": 12000}
 
 
 def nominal(name: str) -> js.JointLimits:
+    """The robot's nominal limits, around which the cases draw theirs (``panda7`` or ``rp``)."""
     return js.paper.panda_limits() if name == "panda7" else js.paper.rp_limits()
 
 
@@ -143,6 +144,8 @@ def draw(name: str, n: int, rng: np.random.Generator):
 
 
 def make_case(robot: js.Robot, c: dict, curve: int = CURVE) -> tuple[js.Scaler, js.TimeLaw, jax.Array]:
+    """One drawn case as (scaler, time law, u0): its spline, limits, look-ahead 16 and, with
+    ``curve`` > 0, the path's plan; traceable, so a chunk of cases is built under ``vmap``."""
     path = js.Path(_spline_fn, {"waypoints": c["w"], "second": c["m"]}, jnp.asarray(1.0))
     lim = js.JointLimits(**{k: js.Limit(lo, hi) for k, (lo, hi) in c["lims"].items()})
     sc = js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16)
@@ -214,6 +217,7 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE):
 
 
 def c_torque(m, d, coulomb, eps, q, dq, ddq):
+    """τ by MuJoCo's C ``mj_inverse`` plus the smooth Coulomb term V₂·tanh(q̇/ε), one sample."""
     d.qpos[:], d.qvel[:], d.qacc[:] = q, dq, ddq
     mujoco.mj_inverse(m, d)
     return d.qfrc_inverse + coulomb * np.tanh(dq / eps)

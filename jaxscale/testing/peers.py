@@ -64,10 +64,12 @@ class JaxscalePath(toppra.interpolator.AbstractGeometricPath):
 
 
 def rigid(robot: js.Robot) -> js.Robot:
+    """``robot`` without friction (TOPP-RA's torque constraint has no friction model)."""
     return js.perturb_robot(robot, damping=0.0, coulomb=0.0)
 
 
 def c_model(name: str) -> mujoco.MjModel:
+    """The C model of a built-in robot, damping off (as :func:`rigid`)."""
     m = js.mj_model(name)
     m.dof_damping[:] = 0.0
     return m
@@ -84,6 +86,7 @@ def c_inverse(m, d, q, dq, ddq):
 
 
 def excess(x, lim) -> float:
+    """Worst excess of samples ``x`` over ``lim``, as a fraction of the range (0: within)."""
     lo, hi = np.asarray(lim.lo), np.asarray(lim.hi)
     return float(np.max(np.maximum(np.maximum(x - hi, lo - x), 0.0) / (hi - lo)))
 
@@ -98,6 +101,8 @@ def recheck(m, d, q, dq, ddq, dt, lim) -> dict:
 
 
 def problems(n_panda: int):
+    """The comparison's problems: the RP ellipse and ``n_panda`` random 7-DOF splines, each
+    with its limits, its friction-free robot and the C model the re-checks use."""
     rp = {"name": "rp", "paths": [js.paper.rp_ellipse()], "robot": rigid(js.load_robot("rp")),
           "limits": js.paper.rp_limits(), "c": c_model("rp")}
     rng = np.random.default_rng(0)
@@ -108,6 +113,8 @@ def problems(n_panda: int):
 
 
 def subset(lim: js.JointLimits, which: str) -> js.JointLimits:
+    """The limit set ``which``: ``va`` velocity and acceleration, ``vt`` velocity and torque
+    (each with the jerk ×100, so that it does not bind), ``all`` the five."""
     soft = lambda x: js.Limit(100 * x.lo, 100 * x.hi)  # noqa: E731  jerk that does not bind
     if which == "va":
         return js.JointLimits(qd=lim.qd, qdd=lim.qdd, qddd=soft(lim.qddd))
@@ -131,6 +138,8 @@ def toppra_path(path: js.Path, grid: int) -> JaxscalePath:
 
 
 def run_toppra(path: js.Path, prob: dict, which: str, grid: int):
+    """TOPP-RA on ``path`` with the limit set ``which`` on a grid of ``grid`` intervals:
+    (duration or None if it failed, seconds, violations re-checked on 0.1 ms samples)."""
     lim = prob["limits"]
     tp = toppra_path(path, grid)
     cons = [toppra.constraint.JointVelocityConstraint(np.stack([lim.qd.lo, lim.qd.hi], 1))]
@@ -176,6 +185,8 @@ def make_scaler(path, prob, which, margin):
 
 
 def run_jaxscale(path, prob, which, n_steps, margin):
+    """jaxscale in minimum-time use on ``path`` (u_d = u_end from t = 0): (traversal time,
+    violations re-checked outside jaxscale, with the finite-difference check of q̇)."""
     sc = make_scaler(path, prob, which, margin)
     law = js.constant_speed(0.0, u0=float(path.u_end))  # u_d = u_end: a reference far ahead
     fn = jax.jit(js.scale, static_argnums=2)

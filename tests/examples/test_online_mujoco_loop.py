@@ -1,4 +1,4 @@
-"""``examples/online_mujoco_loop.py``: the compiled step driving MuJoCo's simulation."""
+"""``examples/03_online_mujoco_loop.py``: the compiled step driving MuJoCo's simulation."""
 
 import importlib.util
 import pathlib
@@ -6,7 +6,7 @@ import pathlib
 import numpy as np
 import pytest
 
-EXAMPLE = pathlib.Path(__file__).parents[2] / "examples" / "online_mujoco_loop.py"
+EXAMPLE = pathlib.Path(__file__).parents[2] / "examples" / "03_online_mujoco_loop.py"
 
 
 @pytest.mark.slow  # ~40 s: compiles the RP step with torque rows and the look-ahead

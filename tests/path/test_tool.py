@@ -233,9 +233,9 @@ def test_with_tool_limits_a_joint_space_path(rp):
 
 @pytest.mark.slow
 def test_panda_line_near_the_shoulder_singularity_and_circle():
-    """The example's two 7-DOF runs (examples/tool_space_scaling.py): limits met by the C API
+    """The example's two 7-DOF runs (examples/02_tool_space_scaling.py): limits met by the C API
     re-check, on the path, slower near the singularity where joint 1's velocity limit binds."""
-    ex = repo_script("examples", "tool_space_scaling")
+    ex = repo_script("examples", "02_tool_space_scaling")
     for name, tp in ex.tool_paths().items():
         r = ex.run(name, tp, 0.3, 16, 8000)
         assert r["empty_samples"] == 0 and not r["any_bad"]

@@ -112,7 +112,7 @@ def test_lookahead_with_the_thesis_thresholds_against_psi_alone(name, psi):
         excess, empty = fd_check(tr)
         assert excess < 1e-6 and empty == 0
     # measured: Path 2 1.668 s against 1.608 s; Path 3 2.225 s against 3.488 s. Path 2 was
-    # 1.583 s before the velocity guard took the rate of a falling R⁺ (docs/design.md):
+    # 1.583 s before the velocity guard took the rate of a falling R⁺ (docs/theory/filter.md §3):
     # the guard's lag had let the motion ride above the look-ahead's braking curve.
     slack = {"path2": 1.05, "path3": 1.0}[name]
     assert float(tr_ahead.traversal_time) < slack * float(tr_psi.traversal_time)

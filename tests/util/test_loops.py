@@ -91,7 +91,7 @@ def test_tie_keeps_every_value_and_derivative():
 
 def test_vmapped_scale_batches_its_scan_body_once():
     """scale's initial state (u = 0 at rest) is tied to the scaler, so vmap batches the
-    period's body in one pass of scan's fixpoint instead of two (docs/benchmarks.md, CI time)."""
+    period's body in one pass of scan's fixpoint instead of two (docs/dev/architecture.md, loops)."""
     batching = pytest.importorskip("jax._src.interpreters.batching")
     sizes = []
     original = batching.batch_jaxpr
