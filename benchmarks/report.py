@@ -167,6 +167,25 @@ def section_toppra(res: dict) -> list[str]:
     return lines
 
 
+def section_kernels(res: dict) -> list[str]:
+    files = [n for n in res if n.startswith("step_kernels")]
+    if not files:
+        return []
+    lines = ["## Where the step's kernels are {#kernels}", "",
+             "On XLA:CPU an unbatched step is a sequence of kernels, so its latency follows how many it "
+             "executes. Each stage compiled alone from the same state (`benchmarks/step_kernels.py`): "
+             "top-level kernels (a loop counts once) and kernels executed (loop bodies times their known trip "
+             "counts; a loop that can exit early counted once). Stages compiled apart cannot fuse across "
+             "their boundaries, so their sum exceeds the step's count."]
+    for name in files:
+        r = res[name]
+        rows = [[x["robot"], x["stage"].replace("  ", "· "), str(x["top_level"]), str(x["executed"])]
+                for x in r["data"]["rows"]]
+        lines += ["", table(["robot", "stage", "top-level kernels", "kernels executed"], rows), "",
+                  provenance(name, r["manifest"])]
+    return lines
+
+
 def section_throughput(res: dict) -> list[str]:
     files = [n for n in res if n.startswith("throughput")]
     if not files:
@@ -342,7 +361,7 @@ def page(res: dict) -> str:
              "on the 2-core CPU VM other work can share the cores, so compare rows of one table (one run) "
              "rather than across tables. `benchmarks/README.md` lists every script.", ""]
     lines += targets(res) + [""]
-    for sec in (section_latency, section_toppra, section_throughput, section_compile, section_suite,
+    for sec in (section_latency, section_kernels, section_toppra, section_throughput, section_compile, section_suite,
                 section_dynamics, section_comparisons):
         s = sec(res)
         if s:

@@ -1,0 +1,161 @@
+"""Where an unbatched step's kernels come from: each stage of the scaler step compiled alone.
+
+    python benchmarks/step_kernels.py [--robots rp panda7] [--lookahead 16] [--curve 512] [--json F]
+
+On XLA:CPU an unbatched step runs as a sequence of kernels (thunks) of about a microsecond
+each, so its latency follows the number of kernels it executes. Each stage of the step
+(the estimator's point record, rows, jerk authority, feasibility bound, look-ahead and its
+phases, the filter) is compiled on its own from the same state and its optimised HLO
+counted: ``top-level`` are the entry computation's kernels (a loop counts once, as in
+``dynamics.count_kernels``); ``executed`` adds each loop body's kernels times its trip count
+where XLA knows it (``known_trip_count``) and counts a loop of unknown trip count (an early
+exit) once per body. The stages are compiled apart, so XLA cannot fuse across them: their
+sum exceeds the whole step's count. All five limits, model-based torque rows, float64.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+
+from jaxscale._util.env import set_default_xla_flags
+
+set_default_xla_flags()
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+from step_latency import problem  # noqa: E402
+
+import jaxscale as js  # noqa: E402
+from jaxscale.bounds import _authority, _feasibility, _lookahead, _point  # noqa: E402
+from jaxscale.bounds._estimator import rows as rows_stage  # noqa: E402
+from jaxscale.filter import filter_init, filter_step  # noqa: E402
+
+SKIP = ("parameter", "constant", "tuple", "get-tuple-element", "bitcast")
+INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?[\w.\-]+\s*=\s*.+?\s([a-z][\w\-]*)\(")
+
+
+def _computations(hlo: str) -> tuple[dict[str, list[str]], str]:
+    comps, entry, name = {}, "", None
+    for line in hlo.splitlines():
+        head = re.match(r"^(ENTRY\s+)?%?([\w.\-]+)\s.*\{\s*$", line)
+        if head and not line.startswith(" "):
+            name = head.group(2)
+            comps[name] = []
+            if head.group(1):
+                entry = name
+        elif line.startswith("}"):
+            name = None
+        elif name:
+            comps[name].append(line)
+    return comps, entry
+
+
+def kernels(hlo: str) -> tuple[int, int]:
+    """(top-level kernels, kernels executed) of an optimised HLO module."""
+    comps, entry = _computations(hlo)
+    memo: dict[str, int] = {}
+
+    def executed(c: str) -> int:
+        if c not in memo:
+            n = 0
+            for line in comps.get(c, []):
+                m = INSTR.match(line)
+                if not m or m.group(1) in SKIP:
+                    continue
+                op = m.group(1)
+                if op == "while":
+                    trips = re.search(r'"known_trip_count":\{"n":"(\d+)"', line)
+                    body = re.search(r"body=%?([\w.\-]+)", line).group(1)
+                    cond = re.search(r"condition=%?([\w.\-]+)", line).group(1)
+                    n += (int(trips.group(1)) if trips else 1) * (executed(body) + executed(cond))
+                elif op == "conditional":
+                    branches = re.search(r"branch_computations=\{([^}]*)\}", line)
+                    names = [b.strip().lstrip("%") for b in branches.group(1).split(",")] if branches else []
+                    n += 1 + max((executed(b) for b in names), default=0)
+                elif op == "call":
+                    n += executed(re.search(r"to_apply=%?([\w.\-]+)", line).group(1))
+                else:
+                    n += 1
+            memo[c] = n
+        return memo[c]
+
+    top = sum(1 for line in comps[entry] if (m := INSTR.match(line)) and m.group(1) not in SKIP)
+    return top, executed(entry)
+
+
+def compiled_kernels(fn, *args) -> tuple[int, int]:
+    """Kernels of ``fn`` compiled with the float leaves of ``args`` as its inputs (the rest,
+    e.g. static flags of a record, closed over)."""
+    leaves, tree = jax.tree.flatten(args)
+    dyn = [isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jnp.floating) for x in leaves]
+
+    def g(*d):
+        it = iter(d)
+        return fn(*jax.tree.unflatten(tree, [next(it) if k else x for x, k in zip(leaves, dyn, strict=True)]))
+
+    return kernels(jax.jit(g).lower(*[x for x, k in zip(leaves, dyn, strict=True) if k]).compile().as_text())
+
+
+def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, int]]]:
+    sc = problem(name, lookahead)
+    if lookahead and curve:
+        sc = js.with_velocity_curve(sc, curve)
+    u, du, ddu, watch = jnp.asarray(0.3), jnp.asarray(0.5), jnp.asarray(0.2), jnp.asarray(jnp.inf)
+    state = js.scaler_init(sc)
+    ref = js.reference_at(js.constant_speed(2.0), 0.0, sc.path.u_end)
+    out = [("step", compiled_kernels(lambda s, r: js.scaler_step(sc, s, r), state, ref))]
+    pt = _point.point(sc, u, du, ddu, None, watch)
+    out.append(("point (path derivatives, speed terms at u_k, u_k+1)",
+                compiled_kernels(lambda u, du, ddu: _point.point(sc, u, du, ddu, None, watch), u, du, ddu)))
+    out.append(("rows", compiled_kernels(lambda pt: rows_stage(sc, pt), pt)))
+    rep = rows_stage(sc, pt)
+    out.append(("jerk authority", compiled_kernels(lambda pt, rep: _authority.jerk_authority(sc, pt, rep), pt, rep)))
+    rep = _authority.jerk_authority(sc, pt, rep)
+    out.append(("feasibility", compiled_kernels(lambda pt, rep: _feasibility.feasibility(sc, pt, rep), pt, rep)))
+    rep = _feasibility.feasibility(sc, pt, rep)
+    if lookahead:
+        out.append(("look-ahead", compiled_kernels(lambda pt, rep: _lookahead.lookahead(sc, pt, rep), pt, rep)))
+        s = _lookahead._State(u, du, ddu, jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0), u + sc.dt * du,
+                              jnp.asarray(sc.path.u_end), jnp.asarray(1e-6))
+        out.append(("  ramp plan", compiled_kernels(lambda pt, rep: _lookahead.ramp_plan(sc, pt, s, rep), pt, rep)))
+        ramp, rep4 = _lookahead.ramp_plan(sc, pt, s, rep)
+        out.append(("  preview", compiled_kernels(lambda pt, ramp: _lookahead.preview(sc, pt, s, ramp), pt, ramp)))
+        pv = _lookahead.preview(sc, pt, s, ramp)
+        out.append(("  cap search (3 braking passes)",
+                    compiled_kernels(lambda pv: _lookahead.cap_search(sc, s, rep4.bounds, ramp, pv), pv)))
+        v, s_lo, acc = _lookahead.cap_search(sc, s, rep4.bounds, ramp, pv)
+        out.append(("  anticipation", compiled_kernels(
+            lambda pv: _lookahead.anticipation(sc, pt, s, rep4, ramp, pv, s_lo, acc), pv)))
+    est = js.estimate_bounds(sc, u, du, ddu, None, watch)
+    fs = filter_init(u, du, ddu)
+    out.append(("filter", compiled_kernels(lambda fs, r, b: filter_step(fs, r, b, sc.dt), fs, ref, est.report.bounds)))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
+    ap.add_argument("--lookahead", type=int, default=16)
+    ap.add_argument("--curve", type=int, default=512)
+    ap.add_argument("--json", help="write the rows here, with a manifest")
+    a = ap.parse_args()
+    rows = []
+    print(f"jax {jax.__version__}, look-ahead {a.lookahead}, curve {a.curve}")
+    print("| robot | stage | top-level kernels | kernels executed |")
+    print("|---|---|---|---|")
+    for name in a.robots:
+        for stage, (top, ex) in stages(name, a.lookahead, a.curve):
+            print(f"| {name} | {stage} | {top} | {ex} |", flush=True)
+            rows.append({"robot": name, "stage": stage, "top_level": top, "executed": ex})
+    if a.json:
+        from jaxscale.testing.results import write_result
+
+        write_result(a.json, "benchmarks/step_kernels.py", sys.argv[1:], {"rows": rows},
+                     extra={"lookahead": a.lookahead, "curve": a.curve})
+
+
+if __name__ == "__main__":
+    main()
