@@ -24,6 +24,7 @@ jax.config.update("jax_enable_x64", True)
 from jaxscale._util.progress import bar  # noqa: E402
 from jaxscale.dynamics import DYNAMICS  # noqa: E402
 from jaxscale.testing.cases import CURVE, merge, run  # noqa: E402
+from jaxscale.testing.results import write_result  # noqa: E402
 
 
 def row(r: dict) -> str:
@@ -62,12 +63,12 @@ def main() -> None:
     if a.merge:
         by_robot: dict[str, list[dict]] = {}
         for f in a.merge:
-            for r in json.load(open(f)):
+            d = json.load(open(f))
+            for r in d["data"] if isinstance(d, dict) else d:  # with its manifest, or a bare list
                 by_robot.setdefault(r["robot"], []).append(r)
         res = [merge(parts) for parts in by_robot.values()]
         if a.json:
-            with open(a.json, "w") as fh:
-                json.dump(res, fh, indent=1)
+            write_result(a.json, "benchmarks/property_suite.py", sys.argv[1:], res)
         for r in res:
             print(f"{r['robot']}: seed {r['seed']}, cases {' '.join(f'{lo}–{hi}' for lo, hi in r['ranges'])}")
         print(header, *map(row, res), sep="\n")
@@ -82,8 +83,7 @@ def main() -> None:
         print(f"{partial['robot']}: {bar(partial['cases'], a.cases // len(a.robots))} cases, "
               f"{partial['failed']} failed, {partial['seconds']:.0f} s", file=sys.stderr, flush=True)
         if a.json:
-            with open(a.json, "w") as fh:
-                json.dump(res + [partial], fh, indent=1)
+            write_result(a.json, "benchmarks/property_suite.py", sys.argv[1:], res + [partial])
 
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
         res.append(run(r, a.cases // len(a.robots), sizes[i], a.seed + i, a.tol, max_seconds=a.max_seconds,

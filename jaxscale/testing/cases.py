@@ -8,7 +8,8 @@ are those of one long run), and ``--merge`` adds up the JSONs of disjoint chunk 
 seed into the figures of their union (counts, worst excesses, the median traversal time from
 the merged histogram of traversal periods).
 
-The JSON keeps, per robot, the counts, the number of failing cases, the inputs of up to 200
+The JSON (``{"manifest": …, "data": [one record per robot]}``, :mod:`jaxscale.testing.results`)
+keeps, per robot, the counts, the number of failing cases, the inputs of up to 200
 failing cases and of the case of each limit's worst excess; ``replay(robot, record)``
 re-runs one of them alone with its whole trajectory.
 
