@@ -247,30 +247,11 @@ def main() -> None:
 
 
 def plot(path: str, raw: dict[str, list[float]]) -> None:
-    """Histogram of each robot's ``js.compile_step`` latencies next to Ruckig's."""
-    import matplotlib
+    """Histogram of each robot's ``js.compile_step`` latencies next to Ruckig's (the figure of
+    the performance page, ``report.latency_histogram``)."""
+    from report import latency_histogram
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    robots = sorted({k.split("/")[0] for k in raw})
-    fig, axes = plt.subplots(len(robots), 1, figsize=(7, 2.6 * len(robots)), squeeze=False)
-    for ax, robot in zip(axes[:, 0], robots, strict=True):
-        for key, lat in raw.items():
-            if key.startswith(robot + "/") and (key.endswith("/compile_step") or key.endswith("/ruckig")):
-                lat = np.asarray(lat)
-                label = key.split("/", 1)[1].replace("/compile_step", " js.compile_step")
-                ax.hist(lat, bins=np.geomspace(max(lat.min(), 0.5), lat.max() * 1.01, 80), histtype="step",
-                        label=f"{label} (median {np.median(lat):.0f} µs)")
-        ax.axvline(50, color="k", ls=":", lw=0.8)
-        ax.axvline(200, color="k", ls="--", lw=0.8)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_title(f"{robot}: per-call latency (targets: 50 µs median, 200 µs p99)")
-        ax.set_xlabel("µs")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    latency_histogram(raw, path)
 
 
 if __name__ == "__main__":
