@@ -36,7 +36,16 @@ from ._rows import (
 )
 from ._sources import Source, sources
 from ._tool import ToolSource, tool_rows
-from ._torque import SpeedTerms, TorqueSource, TorqueTerms, rate_at_speed, speed_terms, torque_at_speed, torque_terms
+from ._torque import (
+    SpeedTerms,
+    TorqueSource,
+    TorqueTerms,
+    friction_band,
+    rate_at_speed,
+    speed_terms,
+    torque_at_speed,
+    torque_terms,
+)
 from ._torque_rate import TorqueRateSource
 
 __all__ = [
@@ -65,6 +74,7 @@ __all__ = [
     "TorqueSource",
     "TorqueTerms",
     "estimate_bounds",
+    "friction_band",
     "intersect",
     "kinematic_rows",
     "limit",

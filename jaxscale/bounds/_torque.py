@@ -23,11 +23,19 @@ Array = jax.Array
 
 
 class TorqueTerms(NamedTuple):
-    """τ = a1·ü + a2 and τ̇ = b1·u⃛ + b2 with b1 = a1 ((22)–(31))."""
+    """τ = a1·ü + a2 and τ̇ = b1·u⃛ + b2 with b1 = a1 ((22)–(31)).
+
+    ``band_lo`` ≤ 0 ≤ ``band_hi``: the range of the Coulomb friction about the model's term
+    (:func:`friction_band`): the torque rows hold for every τ in [a1·ü + a2 + band_lo,
+    a1·ü + a2 + band_hi]. None: the model's term exactly (``Robot.friction_band`` 0, or
+    controller mode, where τ is the controller's own law).
+    """
 
     a1: Array
     a2: Array
     b2: Array
+    band_lo: Array | None = None
+    band_hi: Array | None = None
 
 
 class SpeedTerms(NamedTuple):
@@ -41,8 +49,35 @@ class SpeedTerms(NamedTuple):
     db: Array | None = None
 
 
+def friction_band(robot, dq) -> tuple[Array, Array] | None:
+    """The Coulomb friction's range about the model's term V₂·tanh(q̇/ε) at joint velocity q̇
+    (docs/theory/dynamics.md#friction): with δ = ``robot.friction_band``, the friction is taken
+    as any value in [V₂·tanh((q̇ − δ)/ε), V₂·tanh((q̇ + δ)/ε)] — [−V₂, V₂] where |q̇| ≲ δ − 2ε,
+    the model's value where |q̇| ≳ δ + 2ε, and always holding the model's value.
+
+    Args:
+      robot: the :class:`~jaxscale.dynamics.Robot` (V₂, ε, δ).
+      dq: joint velocities q̇, shape (..., n_dof).
+    Returns:
+      (band_lo, band_hi), each (..., n_dof), band_lo ≤ 0 ≤ band_hi: the range minus the model's
+      term; None where δ = 0 (the model's term exactly).
+    """
+    delta = robot.friction_band
+    if not delta:
+        return None
+    v2, eps = robot.coulomb, robot.eps
+    t = jnp.tanh(dq / eps)
+    return v2 * (jnp.tanh((dq - delta) / eps) - t), v2 * (jnp.tanh((dq + delta) / eps) - t)
+
+
+def _with_band(robot, terms: TorqueTerms, dq) -> TorqueTerms:
+    band = friction_band(robot, dq)
+    return terms if band is None else terms._replace(band_lo=band[0], band_hi=band[1])
+
+
 def torque_terms(robot, d, du, ddu, measurement: Measurement | None = None, rate: bool = True) -> TorqueTerms:
-    """a1, a2, b2 at path derivatives d and (u̇, ü) (model-based or controller mode).
+    """a1, a2, b2 at path derivatives d and (u̇, ü) (model-based or controller mode), with the
+    friction's range (:func:`friction_band`) model-based.
 
     ``rate=False`` skips the jvp of b2 (returned as zeros) where only τ rows are needed.
     """
@@ -62,9 +97,11 @@ def torque_terms(robot, d, du, ddu, measurement: Measurement | None = None, rate
             q, dq, ddq = m.q, m.dq, m.ddq
     a2, a1 = jax.jvp(lambda a: robot.inverse_dynamics(q, dq, a), (qdd0,), (d.f1,))
     if not rate:
-        return TorqueTerms(a1, a2 + fb_a, jnp.zeros_like(a2))
-    _, b2 = jax.jvp(robot.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
-    return TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
+        terms = TorqueTerms(a1, a2 + fb_a, jnp.zeros_like(a2))
+    else:
+        _, b2 = jax.jvp(robot.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
+        terms = TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
+    return terms if measurement is not None else _with_band(robot, terms, dq)
 
 
 def _speed_terms_at(robot, q, f1, f2) -> SpeedTerms:
@@ -110,7 +147,12 @@ def torque_at_speed(robot, st: SpeedTerms, d, v) -> Array:
 
 class TorqueSource:
     """Torque rows τ⁻ ≤ a1·ü + a2 ≤ τ⁺ (paper (24)), from the torque terms an :class:`At`
-    carries (model-based: the speed terms in closed form; controller mode: the controller's law)."""
+    carries (model-based: the speed terms in closed form; controller mode: the controller's law).
+
+    With a friction range (``TorqueTerms.band_lo``/``band_hi``) the rows are one-sided pairs,
+    a1·ü + a2 + band_hi ≤ τ⁺ and a1·ü + a2 + band_lo ≥ τ⁻, so that the limits hold for every
+    friction in the range, and the predictive rows' linearisation in u̇ sees the range too.
+    """
 
     needs_terms = True
     needs_rate = False
@@ -122,7 +164,11 @@ class TorqueSource:
         if at.terms is None:
             return Levels([], [], [])
         t, lim = at.terms, self.limit
-        return Levels([], [Rows(Kind.TORQUE, t.a1, t.a2, lim.lo, lim.hi)], [])
+        if t.band_lo is None:
+            return Levels([], [Rows(Kind.TORQUE, t.a1, t.a2, lim.lo, lim.hi)], [])
+        free = jnp.full_like(t.a2, jnp.inf)
+        return Levels([], [Rows(Kind.TORQUE, t.a1, t.a2 + t.band_hi, -free, lim.hi),
+                           Rows(Kind.TORQUE, t.a1, t.a2 + t.band_lo, lim.lo, free)], [])
 
     def jerk_rows_at_speed(self, d, v, st):
         return []

@@ -3,7 +3,8 @@
 Format (docs/guide/problem_format.md)::
 
     {"robot": "rp" | "panda7" | "path/to/model.xml" | "path/to/robot.urdf"
-            | {"model": "...", "joints": ["j1", ...], "hold": {"finger": 0.04}}, (optional)
+            | {"model": "...", "joints": ["j1", ...], "hold": {"finger": 0.04},
+               "friction_band": 0.3}, (optional)
      "dynamics": "rnea" | "rnea_unrolled" | "rnea_compact" | "mjx", (optional, with a robot)
      "path": {"kind": "spline", "waypoints": [[...], ...]}
            | {"kind": "rp_ellipse", "a": 0.4, "b": 0.8} | {"kind": "thesis2"} | {"kind": "thesis3"},
@@ -29,7 +30,7 @@ TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration",
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
 VELOCITY_CURVE = 512
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
-ROBOT_KEYS = {"model", "joints", "hold"}
+ROBOT_KEYS = {"model", "joints", "hold", "friction_band"}
 
 
 def bytes_per_period(n_joints: int) -> int:
@@ -83,8 +84,10 @@ class Problem(NamedTuple):
     warnings: tuple = ()  # what it tells the user even with -q (a configuration without guarantees)
 
 
-def _robot_source(value: Any, base: pathlib.Path | None) -> tuple[str, Any, Any]:
-    """(model, joints, hold) of the "robot" key: a name or file, or an object."""
+def _robot_source(value: Any, base: pathlib.Path | None) -> tuple[str, Any, Any, dict]:
+    """(model, joints, hold, further load_robot options) of the "robot" key: a name or file,
+    or an object."""
+    options: dict = {}
     if isinstance(value, dict):
         d = _keys("robot", value, ROBOT_KEYS)
         if "model" not in d:
@@ -97,6 +100,11 @@ def _robot_source(value: Any, base: pathlib.Path | None) -> tuple[str, Any, Any]
                 raise ProblemError(f"robot.hold: expected an object {{joint: position}}, got {hold!r}")
             for k, v in hold.items():
                 _num(f"robot.hold.{k}", v)
+        if "friction_band" in d:
+            band = _num("robot.friction_band", d["friction_band"])
+            if band < 0:
+                raise ProblemError(f"robot.friction_band: expected a finite velocity >= 0, got {band!r}")
+            options["friction_band"] = float(band)
     else:
         model, joints, hold = value, None, None
     if not isinstance(model, str) or not model:
@@ -106,7 +114,7 @@ def _robot_source(value: Any, base: pathlib.Path | None) -> tuple[str, Any, Any]
         near = base / model
         if near.exists():
             model = str(near)
-    return model, joints, hold
+    return model, joints, hold, options
 
 
 def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
@@ -187,9 +195,9 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     if "dynamics" in problem and "robot" not in problem:
         raise ProblemError("dynamics: needs a robot")
     if "robot" in problem:
-        model, joints, hold = _robot_source(problem["robot"], base)
+        model, joints, hold, options = _robot_source(problem["robot"], base)
         try:
-            robot = _robot.load_robot(model, joints=joints, hold=hold, dynamics=dynamics)
+            robot = _robot.load_robot(model, joints=joints, hold=hold, dynamics=dynamics, **options)
         except ValueError as err:
             msg = str(err)
             for key in ("joints:", "hold:"):  # the loader's own keys live under "robot" here

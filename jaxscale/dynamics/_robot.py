@@ -110,6 +110,9 @@ class Robot:
     dynamics: str = "mjx"  # "rnea_unrolled" or "rnea_compact" (with ``tree``), or "mjx"
     tree: _rnea.Tree | None = None
     info: ModelInfo | None = None  # joint names and the limits the model states (model_limits)
+    # δ ≥ 0: where |q̇| ≲ δ the torque rows take the Coulomb friction as any value in [−V₂, V₂]
+    # (jaxscale.bounds.friction_band); 0: the model's V₂·tanh(q̇/ε) exactly
+    friction_band: float = 0.0
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -166,7 +169,7 @@ class Robot:
 
 jax.tree_util.register_dataclass(
     Robot, data_fields=["model", "coulomb", "eps"],
-    meta_fields=["n_dof", "tool_site", "dynamics", "tree", "info"]
+    meta_fields=["n_dof", "tool_site", "dynamics", "tree", "info", "friction_band"]
 )
 
 
@@ -195,7 +198,7 @@ def _prepare(m: mujoco.MjModel) -> mujoco.MjModel:
 
 
 def load_robot(mjcf: str | pathlib.Path, *, joints=None, hold=None, eps: float = 0.05,
-               dynamics: str = "rnea") -> Robot:
+               dynamics: str = "rnea", friction_band: float = 0.3) -> Robot:
     """Load a fixed-base robot from an MJCF or URDF file, a built-in name ("rp") or an XML string.
 
     The model may be a scene that includes the robot, and its mesh files may be missing where
@@ -219,6 +222,10 @@ def load_robot(mjcf: str | pathlib.Path, *, joints=None, hold=None, eps: float =
           arithmetic unrolled body by body; array operations over the bodies, which compiles
           several times faster for arms of many bodies);
         - ``"mjx"``: ``mjx.inverse``.
+      friction_band: δ ≥ 0 (rad/s or m/s): the torque rows hold for any Coulomb friction in
+        [V₂·tanh((q̇ − δ)/ε), V₂·tanh((q̇ + δ)/ε)], which is [−V₂, V₂] where |q̇| ≲ δ − 2ε and
+        the model's term where |q̇| ≳ δ + 2ε (:func:`jaxscale.bounds.friction_band`,
+        docs/theory/dynamics.md#friction). 0: the model's V₂·tanh(q̇/ε) exactly.
     Returns:
       the :class:`Robot`; its ``dynamics`` names the implementation taken (never ``"rnea"``),
       its ``joint_names`` the path's joints, its ``info`` what the model says of its limits
@@ -228,6 +235,8 @@ def load_robot(mjcf: str | pathlib.Path, *, joints=None, hold=None, eps: float =
         raise ValueError(f"dynamics: must be one of {', '.join(map(repr, DYNAMICS))}, got {dynamics!r}")
     if not eps > 0:
         raise ValueError(f"eps: must be > 0, got {eps}")
+    if not (isinstance(friction_band, (int, float)) and 0 <= friction_band < float("inf")):
+        raise ValueError(f"friction_band: expected a finite number >= 0 (a velocity), got {friction_band!r}")
     m, info = compile_model(mjcf, joints=joints, hold=hold)
     coulomb = np.array(m.dof_frictionloss)
     tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
@@ -239,7 +248,8 @@ def load_robot(mjcf: str | pathlib.Path, *, joints=None, hold=None, eps: float =
     if dynamics == "rnea":
         dynamics = rnea_form(int(m.nv))
     model = mjx.put_model(m, impl="jax")
-    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree, info)
+    return Robot(model, jnp.asarray(coulomb), jnp.asarray(eps), int(m.nv), int(tool), dynamics, tree, info,
+                 float(friction_band))
 
 
 def mj_model(robot_src: str | pathlib.Path, *, joints=None, hold=None) -> mujoco.MjModel:

@@ -72,7 +72,8 @@ def paper_scenario(name: str, *, saturate: bool = True, noise_std: float = NOISE
     velocity look-ahead of the scalers with all five limits (0: off; "gf_only" has none)."""
     if name not in SCENARIOS:
         raise ValueError(f"name: unknown scenario {name!r}; known: {SCENARIOS}")
-    true = load_robot("rp")
+    # the plant's friction is the model's own V₂·tanh(q̇/ε) (the paper's): no friction band
+    true = load_robot("rp", friction_band=0.0)
     lim = rp_limits()
     model = true
     if name in ("uncertain", "noise"):

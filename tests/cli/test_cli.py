@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
+import jaxscale as js
 from jaxscale import cli
 from jaxscale.cli import _problem
 
@@ -202,6 +203,8 @@ def test_limits_from_the_model_need_a_robot():
     (json.dumps({**GOOD, "robot": 5}), "robot: expected a built-in name or a file"),
     (json.dumps({**GOOD, "robot": {"model": "rp", "hold": [1]}}), "robot.hold: expected an object"),
     (json.dumps({**GOOD, "robot": {"model": "rp", "joints": ["theta1"], "hold": {"d2": "x"}}}), "robot.hold.d2"),
+    (json.dumps({**GOOD, "robot": {"model": "rp", "friction_band": -0.1}}), "robot.friction_band: expected a finite"),
+    (json.dumps({**GOOD, "robot": {"model": "rp", "friction_band": "wide"}}), "robot.friction_band: expected a number"),
 ])
 def test_hostile_problem_files_get_one_line_and_no_output(tmp_path, capsys, text, key):
     path = tmp_path / "problem.json"
@@ -212,3 +215,9 @@ def test_hostile_problem_files_get_one_line_and_no_output(tmp_path, capsys, text
     assert err.count("\n") == 1 and err.startswith(f"jaxscale scale: error: {path}: "), err
     assert key in err and "Traceback" not in err, err
     assert not out.exists()
+
+
+def test_friction_band_of_the_problem_file_reaches_the_robot():
+    problem = _problem.build({**GOOD, "robot": {"model": "rp", "friction_band": 0.125}})
+    assert problem.scaler.robot.friction_band == 0.125
+    assert _problem.build({**GOOD, "robot": "rp"}).scaler.robot.friction_band == js.load_robot("rp").friction_band

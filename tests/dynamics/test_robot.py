@@ -144,8 +144,11 @@ def test_controller_mode_terms_reduce_to_model_based_on_the_path_and_add_feedbac
     kp, kv = jnp.asarray([800.0, 2500.0]), jnp.asarray([20.0, 30.0])
     on_path = js.Measurement(d.f, d.f1 * du, qdd, kp, kv)
     t = terms(d, du, ddu, on_path)
-    for x, y in zip(t, base):
+    for x, y in zip(t[:3], base[:3]):  # a1, a2, b2
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-12)
+    # the friction's range is the model-based terms' (the path's torque); a controller's
+    # commanded torque is its own law
+    assert base.band_lo is not None and t.band_lo is None and t.band_hi is None
     # off the path: a2 gains K_p e + K_v ė; a1 = Ĥ(q) f' is the mass matrix times f'
     dq_err = jnp.asarray([0.01, -0.02])
     meas = js.Measurement(d.f - 0.001, d.f1 * du - dq_err, qdd, kp, kv)
