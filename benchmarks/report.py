@@ -236,6 +236,59 @@ def section_suite(res: dict) -> list[str]:
         ["robot", "cases", "seed", "failed", "worst excess", "empty", "unfinished"], _suite_rows)
 
 
+def section_friction(res: dict) -> list[str]:
+    return per_file(
+        res, "friction", "## Torque limits under real friction {#friction}",
+        "The property suite's random cases scaled once per friction band δ of the torque rows "
+        "(`js.load_robot(..., friction_band=δ)`; 0: the model's V₂·tanh(q̇/ε) alone; docs/theory/dynamics.md), "
+        "every sample's torque re-checked by MuJoCo's C `mj_inverse` with MuJoCo's own friction loss and with "
+        "the model's term (`benchmarks/friction.py`). Excess: the worst over the torque limits, a fraction of "
+        "the range; traversal time against δ = 0, case by case.",
+        ["δ", "MuJoCo friction: worst", "cases > 1e-6", "tanh model: worst", "cases > 1e-6",
+         "traversal / δ=0: median", "min", "max", "unfinished", "empty"],
+        lambda d: [[f"{x['band']:g}", _f(x["mujoco_worst"]), f"{x['mujoco_over']}/{x['cases']}", _f(x["tanh_worst"]),
+                    f"{x['tanh_over']}/{x['cases']}", f"{x['time_ratio_median']:.4f}", f"{x['time_ratio_min']:.4f}",
+                    f"{x['time_ratio_max']:.4f}", str(x["unfinished"]), str(x["empty"])] for x in d["rows"]])
+
+
+def section_limits_online(res: dict) -> list[str]:
+    def rows(d):
+        x, w = d["summary"], d["summary"]["worst"]
+        return [[d["robot"], str(x["cases"]), str(x["braked"]), str(x["failed"]),
+                 ", ".join(_f(w[k], 2) for k in ("qd_after", "qdd", "qddd", "tau")),
+                 f"{_f(x['window_median_s'])} / {_f(x['window_max_s'])}",
+                 f"{_f(x['ratio_median'])} ({_f(x['ratio_min'])}–{_f(x['ratio_max'])})"]]
+
+    return per_file(
+        res, "limits_online", "## A speed reduction online {#limits-online}",
+        "The property suite's random cases with ψ lowered to U(0.3, 0.7) at a random time "
+        "(`benchmarks/limits_online.py`, `jaxscale.testing.online`): the transition window (from the request "
+        "until every q̇ is within its lowered limit again; braked: cases whose q̇ was above it) beside the "
+        "slowest joint's Ruckig velocity brake from the same state (joint acceleration and jerk limits only), "
+        "and every limit re-checked outside jaxscale, the lowered velocity limit after the window. Failed: a "
+        "limit beyond 1e-3 of its range, NaN, an empty interval, a later excursion above the limit, or not "
+        "finished.",
+        ["robot", "cases", "braked", "failed", "worst excess: q̇ after, q̈, q⃛, τ", "window median / max [s]",
+         "window / Ruckig: median (min–max)"], rows)
+
+
+def section_soak(res: dict) -> list[str]:
+    return per_file(
+        res, "soak", "## Soak {#soak}",
+        "`js.compile_step` called from Python period after period on the RP ellipse driven lap after lap "
+        "(`benchmarks/soak.py`), the reference at a speed the limits allow, so that u follows u_d once caught "
+        "up: |u − u_d| in the first and the last window of 10 000 periods (its growth is drift), the worst use "
+        "of any limit by the step's own samples, non-finite samples, empty intervals, the process's resident "
+        "memory after the first window and at the end, and the call latency in the first and the last window.",
+        ["dtype", "periods", "max abs(u − u_d): first", "last", "worst limit use", "non-finite", "empty",
+         "memory [MB]", "latency first: median / p99 [µs]", "last"],
+        lambda d: [[x["dtype"], str(x["periods"]), _f(x["lag_first"]), _f(x["lag_last"]),
+                    f"{max(x['worst_use'].values()):.6f}", str(x["nonfinite"]), str(x["empty"]),
+                    f"{x['rss_start_mb']:.0f} → {x['rss_end_mb']:.0f}",
+                    f"{x['latency_first_us'][0]:.0f} / {x['latency_first_us'][1]:.0f}",
+                    f"{x['latency_last_us'][0]:.0f} / {x['latency_last_us'][1]:.0f}"] for x in d["rows"]])
+
+
 def section_dynamics(res: dict) -> list[str]:
     return per_file(
         res, "rnea_forms", "## Inverse dynamics forms {#dynamics}",
@@ -342,7 +395,7 @@ def page(res: dict) -> str:
              "rather than across tables. `benchmarks/README.md` lists every script.", ""]
     lines += targets(res) + [""]
     for sec in (section_latency, section_kernels, section_toppra, section_throughput, section_compile, section_suite,
-                section_dynamics, section_comparisons):
+                section_friction, section_limits_online, section_soak, section_dynamics, section_comparisons):
         s = sec(res)
         if s:
             lines += s + [""]

@@ -4,6 +4,7 @@ warnings as errors, and what the code and docs refer to is in the repository."""
 import importlib
 import os
 import pathlib
+import pkgutil
 import re
 import subprocess
 import sys
@@ -16,7 +17,7 @@ import jaxscale as js
 ROOT = pathlib.Path(js.__file__).parent.parent
 NAMESPACES = ["timelaw", "path", "dynamics", "bounds", "filter", "scaler", "closedloop", "checks", "studies",
               "paper", "cli"]
-TESTING = ["cases", "peers", "results"]
+TESTING = sorted(m.name for m in pkgutil.iter_modules(importlib.import_module("jaxscale.testing").__path__))
 
 
 def _public_names():

@@ -56,7 +56,8 @@ def with_velocity_curve(scaler: Config, n: int = 512, refine: int = 8) -> Config
         raise ValueError("scaler: its path is a batch (u_end has shape "
                          f"{jnp.shape(scaler.path.u_end)}); call with_velocity_curve inside jax.vmap")
     curve, table = _plan(scaler, n, refine)
-    return dataclasses.replace(scaler, velocity_curve=curve, curve_refine=refine, curve_terms=table)
+    return dataclasses.replace(scaler, velocity_curve=curve, curve_refine=refine, curve_terms=table,
+                               curve_psi=scaler.psi)
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2))
@@ -134,6 +135,28 @@ def curve_cells(scaler: Config):
     return jnp.minimum(jnp.min(c[:-1].reshape(-1, k), axis=1), c[k::k])
 
 
+def psi_factor(scaler: Config):
+    """The factor on the plan's R⁺ for the scaler's ψ: ψ/curve_psi where ψ is below the ψ the
+    plan was built for, else 1 (exactly: the plan's values unchanged).
+
+    Invariant: the curve times this factor is at most R⁺ at the current ψ. R⁺ = min(ψ·R_vel,
+    R̃⁺), where the velocity rows R_vel scale with ψ and the feasibility bound R̃⁺ does not, so
+    for ψ' ≤ ψ, min(ψ'·R_vel, R̃⁺) ≥ (ψ'/ψ)·min(ψ·R_vel, R̃⁺); for ψ' > ψ the plan's value is
+    itself below the new R⁺. Either way the look-ahead brakes to targets no higher than the
+    true ones.
+    """
+    built = getattr(scaler, "curve_psi", None)
+    if built is None:
+        return None
+    psi = jnp.asarray(scaler.psi)
+    return jnp.where(psi < built, psi / jnp.where(psi < built, built, 1.0), 1.0)
+
+
+def _scaled(scaler: Config, x):
+    f = psi_factor(scaler)
+    return x if f is None else x * f
+
+
 def curve_bound(scaler: Config, u):
     """R⁺ at each u read from the plan: the lesser of the two samples of the velocity curve
     on either side of u (the last two at u_end and beyond, the first two below 0).
@@ -144,7 +167,7 @@ def curve_bound(scaler: Config, u):
     """
     c = scaler.velocity_curve
     j, _ = grid_cell(scaler, u, c.shape[-1], c.dtype)
-    return jnp.minimum(c[j], c[j + 1])
+    return _scaled(scaler, jnp.minimum(c[j], c[j + 1]))
 
 
 def grid_cell(scaler: Config, u, n: int, dtype):
@@ -172,7 +195,8 @@ def curve_targets(scaler: Config, u_next, u_last):
     samples apart) ahead of u_{k+1} and starting before u_last gives (position
     max(u_j, u_{k+1}), the position whose preview-point authority applies, the least R⁺
     sampled in it ahead of u_{k+1} — and, in the cell holding u_{k+1}, R⁺ interpolated
-    there —, active). With one sample per cell: the smaller end.
+    there —, active). With one sample per cell: the smaller end. Values are times
+    :func:`psi_factor` (ψ lowered below the plan's).
 
     On a grid of more than ``CURVE_WINDOW`` + ⌈cells/``CURVE_BLOCK``⌉ cells, only the
     ``CURVE_WINDOW`` cells from the one holding u_{k+1} on are targets one by one; the
@@ -207,7 +231,7 @@ def curve_targets(scaler: Config, u_next, u_last):
     active = (hi > u_next) & (lo <= u_last)
     pos = jnp.maximum(lo, u_next)
     if not windowed:
-        return pos, pos, val, active
+        return pos, pos, _scaled(scaler, val), active
     e = s + CURVE_WINDOW  # the first cell beyond the window (> j: wholly ahead of u_{k+1})
     pad = n_blocks * CURVE_BLOCK - m
     blocks = lambda x, fill: jnp.concatenate([x, jnp.full((pad,), fill, x.dtype)]).reshape(n_blocks, -1)  # noqa: E731
@@ -218,4 +242,4 @@ def curve_targets(scaler: Config, u_next, u_last):
     b_pos = jnp.min(jnp.where(ok, start, u_last), axis=1)  # the nearest of its cells
     b_auth = jnp.max(jnp.where(ok, start, b_pos[:, None]), axis=1)  # the farthest
     return (jnp.concatenate([pos, b_pos]), jnp.concatenate([pos, b_auth]),
-            jnp.concatenate([val, b_val]), jnp.concatenate([active, b_active]))
+            _scaled(scaler, jnp.concatenate([val, b_val])), jnp.concatenate([active, b_active]))

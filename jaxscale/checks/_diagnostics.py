@@ -18,12 +18,21 @@ ACTION = (
     "the scaler applied min(S⁺, 0) to both sides: it brakes (never a forced acceleration)",
     "the filter used the midpoint of [U⁺, U⁻] as both jerk bounds",
 )
+ABOVE = "joint velocity above its limit"  # an Event's level (the limits fell below the state)
+ABOVE_ACTION = ("the state was above the velocity limits (lowered online, e.g. ψ): the filter braked within "
+                "S⁻, U⁻, keeping the other limits, until every joint was within its limit")
+# a joint velocity beyond its limit by more than this fraction of the range counts as above it
+# (in steady operation the predictive rows keep q̇ within ~1e-5 of the range at the samples)
+ABOVE_TOL = 1e-4
 
 
 class Event(NamedTuple):
-    """One run of consecutive samples with an empty interval at one level."""
+    """One run of consecutive samples with an empty interval at one level, or (level
+    ``"joint velocity above its limit"``) in which a joint velocity was beyond its limit; for
+    the latter ``upper`` is the joint furthest beyond at the first sample and ``gap`` the
+    largest excess over the run, a fraction of the limit's range."""
 
-    level: str  # "velocity", "acceleration" or "jerk"
+    level: str  # "velocity", "acceleration", "jerk" (empty interval) or "joint velocity above its limit"
     t_first: float
     t_last: float
     n_samples: int
@@ -45,6 +54,10 @@ class Event(NamedTuple):
         return kind if k < 0 else f"{kind} ({self.joint(k)})"
 
     def __str__(self) -> str:
+        if self.level == ABOVE:
+            return (f"joint velocity above its limit by up to {self.gap:.3g} of the range for {self.n_samples} "
+                    f"samples, t = {self.t_first:.4f} … {self.t_last:.4f} s, first {self.bound_source(self.upper)}; "
+                    f"{self.action}")
         lo, hi = _SYMBOL[LEVELS.index(self.level)]
         return (f"{self.level} interval empty ({lo} > {hi} by up to {self.gap:.3g}) for {self.n_samples} samples, "
                 f"t = {self.t_first:.4f} … {self.t_last:.4f} s: {lo} from {self.bound_source(self.lower)}, "
@@ -58,8 +71,11 @@ def _kind(k: int) -> str:
         return f"kind {int(k)}"
 
 
-def diagnose(trajectory, joint_names=None) -> list[Event]:
-    """Events of empty bound intervals in an unbatched :class:`~jaxscale.Trajectory`.
+def diagnose(trajectory, joint_names=None, *, limits=None, psi=1.0) -> list[Event]:
+    """Events of an unbatched :class:`~jaxscale.Trajectory`: empty bound intervals and, given
+    the ``limits``, stretches in which a joint velocity was beyond ψ times its limit by more
+    than ABOVE_TOL of the range (``level`` ``"joint velocity above its limit"``: the transition
+    after ψ or a limit was lowered online, docs/guide/online.md#limits-online).
 
     Samples after u reached the path end are ignored.
 
@@ -67,6 +83,9 @@ def diagnose(trajectory, joint_names=None) -> list[Event]:
       trajectory: the result of :func:`~jaxscale.scale` (or ``scale_to_end``), unbatched.
       joint_names: the joints' names for the messages, e.g. ``robot.joint_names``
         (None: ``joint k``, counted from 0).
+      limits: the :class:`~jaxscale.JointLimits` whose velocity limits ``qd`` the samples'
+        q̇ are checked against (None: not checked).
+      psi: ψ at each sample (an array over the samples) or one value for the run.
     Returns:
       the events, by time; an empty list: the bounds were consistent at every sample.
     """
@@ -86,15 +105,37 @@ def diagnose(trajectory, joint_names=None) -> list[Event]:
         if not e.any():
             continue
         lo, hi = (np.asarray(x) for x in pairs[lev])
-        idx = np.flatnonzero(e)
-        starts = np.r_[idx[0], idx[1:][np.diff(idx) > 1]]
-        ends = np.r_[idx[:-1][np.diff(idx) > 1], idx[-1]]
-        for a, z in zip(starts, ends, strict=True):
+        for a, z in _runs(e):
             gap = float(np.max(lo[a:z + 1] - hi[a:z + 1]))
             events.append(Event(LEVELS[lev], float(t[a]), float(t[z]), int(z - a + 1),
                                 (_kind(kind[a, 2 * lev]), int(joint[a, 2 * lev])),
                                 (_kind(kind[a, 2 * lev + 1]), int(joint[a, 2 * lev + 1])), gap, ACTION[lev], names))
+    if limits is not None and limits.qd is not None:
+        events.extend(_above(t, np.asarray(s.dq), moving, limits.qd, psi, names))
     return sorted(events, key=lambda ev: ev.t_first)
+
+
+def _runs(mask):
+    """(first, last) index of each run of consecutive True entries of ``mask``."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return []
+    starts = np.r_[idx[0], idx[1:][np.diff(idx) > 1]]
+    ends = np.r_[idx[:-1][np.diff(idx) > 1], idx[-1]]
+    return list(zip(starts, ends, strict=True))
+
+
+def _above(t, dq, moving, qd, psi, names) -> list[Event]:
+    """The "joint velocity above its limit" events: samples whose q̇ is beyond ψ·``qd``."""
+    p = np.reshape(np.asarray(psi, float), (-1, 1)) if np.ndim(psi) else float(psi)
+    lo, hi = p * np.asarray(qd.lo, float), p * np.asarray(qd.hi, float)
+    ex = np.maximum(dq - hi, lo - dq) / (hi - lo)  # (samples, joints); < 0 within
+    over = (np.max(ex, axis=1) > ABOVE_TOL) & moving
+    out = []
+    for a, z in _runs(over):
+        out.append(Event(ABOVE, float(t[a]), float(t[z]), int(z - a + 1), ("none", -1),
+                         ("velocity", int(np.argmax(ex[a]))), float(np.max(ex[a:z + 1])), ABOVE_ACTION, names))
+    return out
 
 
 # --- checkify: the same flags as run-time errors, where the user asks for them ----------

@@ -14,6 +14,7 @@ loop that owns its process can run programs inline, before JAX's first computati
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, NamedTuple
 
 import jax
@@ -60,8 +61,11 @@ def _unpack(x, layout: list[_Leaf], xp):
 
 
 class CompiledStep:
-    """``step(state, reference[, measurement]) → (next state, Sample)``: :func:`scaler_step`
-    with the scaler closed over, compiled ahead of time for one state's shapes and dtypes.
+    """``step(state, reference[, measurement], psi=None) → (next state, Sample)``:
+    :func:`scaler_step` with the scaler closed over, compiled ahead of time for one state's
+    shapes and dtypes. ``psi``: the global velocity factor ψ for this period (None: the
+    scaler's), an input of the program, so that a speed override changes at any period
+    without compiling again (docs/guide/online.md#limits-online).
 
     The results are NumPy arrays (already computed: nothing to block on). ``compiled`` is
     the JAX executable (``compiled.as_text()``: its optimised HLO); ``flat_dtype`` the dtype
@@ -77,11 +81,15 @@ class CompiledStep:
         self._s_layout, n_s = _layout(s_leaves)
         self._n_state = n_s
         self._has_measurement = measurement is not None
+        # the input vector: state, reference (4), ψ, measurement, then the trip count
+        if jnp.ndim(scaler.psi) != 0:
+            raise ValueError(f"scaler.psi: compile_step takes one scalar ψ, got shape {jnp.shape(scaler.psi)}")
+        self._psi = float(scaler.psi)
         if measurement is not None:
             m_leaves, self._m_tree = jax.tree.flatten(measurement)
-            self._m_layout, n_in = _layout(m_leaves, n_s + 4)
+            self._m_layout, n_in = _layout(m_leaves, n_s + 5)
         else:
-            self._m_tree, self._m_layout, n_in = None, [], n_s + 4
+            self._m_tree, self._m_layout, n_in = None, [], n_s + 5
         self._n_in = n_in
         ex_ref = Reference(*(jnp.zeros((), dtype) for _ in range(4)))
         args = (state, ex_ref) if measurement is None else (state, ex_ref, measurement)
@@ -99,7 +107,8 @@ class CompiledStep:
             s = jax.tree.unflatten(s_tree, _unpack(xs, s_layout, jnp))
             ref = Reference(*(x[n_s + i] for i in range(4)))
             m = () if m_tree is None else (jax.tree.unflatten(m_tree, _unpack(x, m_layout, jnp)),)
-            out = jax.tree.leaves(scaler_step(scaler, s, ref, *m))
+            sc = dataclasses.replace(scaler, psi=x[n_s + 4])
+            out = jax.tree.leaves(scaler_step(sc, s, ref, *m))
             return jnp.concatenate([jnp.ravel(v).astype(dtype) for v in out])
 
         def program(x):
@@ -135,10 +144,14 @@ class CompiledStep:
             parts.append(x.reshape(-1))
         return np.concatenate(parts).astype(self.flat_dtype, copy=False)
 
-    def __call__(self, state: ScalerState, reference: Reference, measurement=None):
+    def __call__(self, state: ScalerState, reference: Reference, measurement=None, psi: float | None = None):
         if (measurement is not None) != self._has_measurement:
             raise TypeError("measurement: " + ("required: compiled with one" if self._has_measurement
                                                else "this step was compiled without one"))
+        if psi is None:
+            psi = self._psi
+        elif not 0.0 < psi <= 1.0:  # also NaN
+            raise ValueError(f"psi: expected a factor in (0, 1], got {psi!r}")
         x = np.empty(self._n_in + 1, self.flat_dtype)
         x[-1] = 1.0  # the program's trip count
         n_s = self._n_state
@@ -146,6 +159,7 @@ class CompiledStep:
         ref = tuple(reference)
         x[n_s:n_s + len(ref)] = ref
         x[n_s + len(ref):n_s + 4] = 0.0
+        x[n_s + 4] = psi
         if measurement is not None:
             for v, leaf in zip(jax.tree.leaves(measurement), self._m_layout, strict=True):
                 x[leaf.offset:leaf.offset + leaf.size] = np.ravel(v)

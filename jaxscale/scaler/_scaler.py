@@ -88,6 +88,11 @@ class Scaler:
         two (the per-path plan) instead of searching and evaluating the dynamics there. Build
         both again (:func:`with_velocity_curve`, inside the traced function) when the path,
         the limits, ψ or the model change.
+      curve_psi: the ψ the plan was built for (set by :func:`with_velocity_curve`; None: the
+        scaler's own). Where ψ is lowered below it online, the look-ahead reads the curve times
+        ψ/curve_psi, a lower bound of the curve at the new ψ (R⁺ = min(ψ·R_vel, R̃⁺) with R̃⁺
+        independent of ψ): it brakes for the new velocity limits without a new plan
+        (docs/guide/online.md#limits-online).
       constraints: further constraint sources (:class:`~jaxscale.bounds.Source`, each a
         pytree), after the built-in ones (``js.bounds.sources``): a limit type of your own.
     """
@@ -108,6 +113,7 @@ class Scaler:
     velocity_curve: Array | None = None
     curve_refine: int = 1
     curve_terms: Any = None
+    curve_psi: Array | float | None = None
     constraints: tuple = ()
 
 
@@ -115,7 +121,7 @@ jax.tree_util.register_dataclass(
     Scaler,
     data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
                  "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve",
-                 "curve_terms", "constraints"],
+                 "curve_terms", "curve_psi", "constraints"],
     meta_fields=["predictive", "lookahead_points", "curve_refine"],
 )
 
@@ -266,6 +272,13 @@ class Trajectory(NamedTuple):
     traversal_time: Array  # first t at which u reached u_end (inf if never)
     any_empty: Array  # some bound interval was empty somewhere
     any_bad: Array  # some sample had a non-finite reference or bound (Sample.bad)
+
+    @property
+    def ok(self) -> Array:
+        """The run's verdict, that of the command line's exit status: no bound interval was
+        empty and every reference and bound was finite (False: a limit may not have held;
+        :func:`~jaxscale.diagnose` says where). Batched runs give one flag per run."""
+        return ~(jnp.asarray(self.any_empty) | jnp.asarray(self.any_bad))
 
 
 def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:

@@ -108,6 +108,13 @@ def check_scaler(scaler) -> None:
     psi = np.asarray(scaler.psi, float)
     if not (np.all(np.isfinite(psi)) and np.all(psi > 0) and np.all(psi <= 1)):
         raise ValueError(f"psi: must be in (0, 1], got {psi}")
+    built = getattr(scaler, "curve_psi", None)
+    if built is not None and concrete((built,)):
+        if scaler.velocity_curve is None:
+            raise ValueError("curve_psi: the ψ a velocity curve was built for; this scaler has no velocity_curve")
+        b = np.asarray(built, float)
+        if not (np.all(np.isfinite(b)) and np.all(b > 0) and np.all(b <= 1)):
+            raise ValueError(f"curve_psi: must be in (0, 1] (the ψ the plan was built for), got {b}")
     safety = np.asarray(scaler.lookahead_safety, float)
     if not (np.all(safety > 0) and np.all(safety <= 1)):
         raise ValueError(f"lookahead_safety: must be in (0, 1], got {safety}")

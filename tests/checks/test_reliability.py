@@ -166,7 +166,7 @@ def test_empty_acceleration_interval_is_diagnosed():
     lim = LIM._replace(qdd=js.limit([-5, -2], [5, 2]))
     pl = js.PathLimits(ddu=js.limit(3.0, 10.0))
     tr = SCALE(js.Scaler(PATH, lim, path_limits=pl), LAW, 400)
-    assert bool(tr.any_empty)
+    assert bool(tr.any_empty) and not bool(tr.ok)
     events = js.diagnose(tr)
     assert events, "no event"
     ev = events[0]
@@ -196,8 +196,10 @@ def consistent():
 
 def test_consistent_bounds_give_no_event(consistent):
     tr = consistent
-    assert not bool(tr.any_empty) and not bool(tr.any_bad)
+    assert not bool(tr.any_empty) and not bool(tr.any_bad) and bool(tr.ok)
     assert js.diagnose(tr) == []
+    assert js.diagnose(tr, limits=LIM) == []  # every joint velocity within its limit
+    assert js.diagnose(tr, limits=LIM, psi=0.5) != []  # the same run judged at half the speed limit
     assert checkify.checkify(lambda x: js.check_trajectory(x, require_finished=True))(tr)[0].get() is None
 
 

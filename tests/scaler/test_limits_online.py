@@ -1,0 +1,80 @@
+"""Limits that change online: ψ lowered at any period (``scaler_step`` with a new scaler,
+``compile_step``'s ``psi``), the plan read at the new ψ, and the transition reported."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxscale as js
+from jaxscale.bounds import _curve
+from jaxscale.testing import online
+
+TOL = 1e-3  # the property suite's tolerance: a fraction of each limit's range
+
+
+def test_a_speed_reduction_at_a_random_period_is_met_after_a_braking_transition():
+    """Random RP splines, limits and speeds; ψ lowered to U(0.3, 0.7) at a random time: the
+    acceleration, jerk and torque limits hold through the transition, the lowered velocity
+    limit from its end on, nothing is NaN, and the transition is one diagnosed event."""
+    res = online.run("rp", 4, seed=11, log=lambda *a: None)
+    for c in res["cases"]:
+        assert not c["nan"] and not c["empty"] and c["finished"], c
+        assert max(c["excess"].values()) <= TOL, c
+        assert c["later_events"] == 0, c
+        assert c["events"] in (0, 1) and (c["events"] == 1) == (c["window"] > 0), c
+        assert c["window"] < 1.0, c  # braking, not crawling
+    assert sum(c["events"] for c in res["cases"]) >= 2  # the request did cut into the motion
+
+
+@pytest.fixture(scope="module")
+def rp_plan():
+    robot = js.load_robot("rp")
+    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), robot=robot, lookahead_points=16)
+    return sc, js.with_velocity_curve(sc, 64, refine=2)
+
+
+def test_the_plan_read_at_a_lower_psi_is_below_the_plan_built_for_it(rp_plan):
+    sc, planned = rp_plan
+    assert float(planned.curve_psi) == 1.0
+    u = jnp.linspace(0.0, float(sc.path.u_end), 97)
+    same = jax.vmap(lambda x: _curve.curve_bound(planned, x))(u)
+    curve = np.asarray(planned.velocity_curve)
+    j = np.asarray(jax.vmap(lambda x: _curve.grid_cell(planned, x, curve.size, u.dtype)[0])(u))
+    raw = np.minimum(curve[j], curve[j + 1])
+    np.testing.assert_array_equal(np.asarray(same), np.asarray(raw))  # at the plan's own ψ: the plan exactly
+    low = dataclasses.replace(planned, psi=0.4)
+    read = np.asarray(jax.vmap(lambda x: _curve.curve_bound(low, x))(u))
+    np.testing.assert_allclose(read, 0.4 * np.asarray(same), rtol=1e-15)
+    fresh = js.with_velocity_curve(dataclasses.replace(sc, psi=0.4), 64, refine=2)
+    truth = np.asarray(jax.vmap(lambda x: _curve.curve_bound(fresh, x))(u))
+    assert np.all(read <= truth * (1 + 1e-9)), np.max(read / truth)
+    assert np.median(read / truth) > 0.5  # a lower bound, not a collapse to zero
+
+
+def test_compile_step_takes_psi_at_every_call():
+    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits()._replace(tau=None, taud=None))
+    step = js.compile_step(sc)
+    slow = js.compile_step(dataclasses.replace(sc, psi=0.4))
+    ref = js.Reference(3.0, 1.5, 0.0, 0.0)
+    a = b = c = js.scaler_init(sc)
+    for _ in range(300):
+        a, sa = step(a, ref)
+        b, sb = step(b, ref, psi=0.4)
+        c, sc_ = slow(c, ref)
+    np.testing.assert_array_equal(np.asarray(sb.du), np.asarray(sc_.du))
+    np.testing.assert_array_equal(np.asarray(sb.bounds.du_max), np.asarray(sc_.bounds.du_max))
+    assert float(sa.du) > float(sb.du) + 0.1  # the override does slow the motion
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="psi"):
+            step(a, ref, psi=bad)
+
+
+def test_curve_psi_is_checked(rp_plan):
+    sc, planned = rp_plan
+    with pytest.raises(ValueError, match="curve_psi"):
+        js.check_scaler(dataclasses.replace(planned, curve_psi=0.0))
+    with pytest.raises(ValueError, match="curve_psi"):
+        js.check_scaler(dataclasses.replace(sc, curve_psi=1.0))
