@@ -264,7 +264,9 @@ def section_limits_online(res: dict) -> list[str]:
         "The property suite's random cases with ψ lowered to U(0.3, 0.7) at a random time "
         "(`benchmarks/limits_online.py`, `jaxscale.testing.online`): the transition window (from the request "
         "until every q̇ is within its lowered limit again; braked: cases whose q̇ was above it) beside the "
-        "slowest joint's Ruckig velocity brake from the same state (joint acceleration and jerk limits only), "
+        "slowest joint's Ruckig velocity brake from the same state (joint acceleration and jerk limits only; "
+        "it ends at zero acceleration, the window as soon as every q̇ is within its limit, so the ratio can be "
+        "below 1), "
         "and every limit re-checked outside jaxscale, the lowered velocity limit after the window. Failed: a "
         "limit beyond 1e-3 of its range, NaN, an empty interval, a later excursion above the limit, or not "
         "finished.",
