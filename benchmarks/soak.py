@@ -20,6 +20,7 @@ import math
 import statistics
 import sys
 import time
+import warnings
 
 import jax
 
@@ -28,6 +29,9 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
+
+# the paper's estimator alone (look-ahead 0) is timed on purpose
+warnings.simplefilter("ignore", js.scaler.GuaranteeWarning)
 from jaxscale.paper._paths import _ellipse_fn  # noqa: E402
 
 

@@ -32,6 +32,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 
 from jaxscale._util.env import set_default_xla_flags
 
@@ -45,6 +46,9 @@ import numpy as np  # noqa: E402
 from dynamics import count_kernels  # noqa: E402  (benchmarks/dynamics.py, the same count)
 
 import jaxscale as js  # noqa: E402
+
+# the paper's estimator alone (look-ahead 0) is timed on purpose
+warnings.simplefilter("ignore", js.scaler.GuaranteeWarning)
 from jaxscale.scaler import CompiledStep  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])

@@ -2,7 +2,7 @@
 period per :func:`scaler_step`; :func:`scale` scans it over a horizon, :func:`scale_to_end`
 until the path end."""
 
-from ._online import CompiledStep, compile_step
+from ._online import CompiledStep, GuaranteeWarning, compile_step
 from ._scaler import (
     Sample,
     Scaler,
@@ -20,6 +20,7 @@ from ._validate import check_scaler
 
 __all__ = [
     "CompiledStep",
+    "GuaranteeWarning",
     "Sample",
     "Scaler",
     "ScalerState",

@@ -15,6 +15,7 @@ loop that owns its process can run programs inline, before JAX's first computati
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Any, NamedTuple
 
 import jax
@@ -24,6 +25,12 @@ import numpy as np
 from ..timelaw import Reference
 from ._scaler import Scaler, ScalerState, scaler_init, scaler_step
 from ._validate import check_scaler
+
+
+class GuaranteeWarning(UserWarning):
+    """A configuration whose limits the docs do not guarantee (docs/limitations.md#conditions),
+    e.g. a step compiled without the look-ahead; ``warnings.simplefilter("ignore",
+    GuaranteeWarning)`` where that is the intent."""
 
 
 class _Leaf(NamedTuple):
@@ -190,6 +197,13 @@ def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=N
     Returns:
       :class:`CompiledStep`: ``step(state, reference[, measurement])`` → (next state,
       :class:`Sample`) as NumPy arrays; ``reference`` a :class:`Reference` of floats.
+
+    Warns (:class:`GuaranteeWarning`) for a scaler without the look-ahead, whose limits can be
+    exceeded where a bound falls faster than the filter can brake (docs/limitations.md#conditions).
     """
+    if scaler.lookahead_points == 0:
+        warnings.warn("scaler: lookahead_points is 0 (the paper's estimator alone): where a bound falls faster "
+                      "than the filter can brake a limit can be exceeded; lookahead_points=16 brakes ahead of time "
+                      "(docs/limitations.md#conditions)", GuaranteeWarning, stacklevel=2)
     state = scaler_init(scaler) if state is None else state
     return CompiledStep(scaler, state, measurement)  # checks the scaler

@@ -29,6 +29,15 @@ def test_a_speed_reduction_at_a_random_period_is_met_after_a_braking_transition(
     assert sum(c["events"] for c in res["cases"]) >= 2  # the request did cut into the motion
 
 
+def test_compile_step_with_the_look_ahead_does_not_warn():
+    import warnings
+
+    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits()._replace(tau=None, taud=None), lookahead_points=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", js.scaler.GuaranteeWarning)
+        js.compile_step(sc)
+
+
 @pytest.fixture(scope="module")
 def rp_plan():
     robot = js.load_robot("rp")
@@ -56,8 +65,10 @@ def test_the_plan_read_at_a_lower_psi_is_below_the_plan_built_for_it(rp_plan):
 
 def test_compile_step_takes_psi_at_every_call():
     sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits()._replace(tau=None, taud=None))
-    step = js.compile_step(sc)
-    slow = js.compile_step(dataclasses.replace(sc, psi=0.4))
+    with pytest.warns(js.scaler.GuaranteeWarning, match="lookahead_points is 0"):  # no look-ahead: said
+        step = js.compile_step(sc)
+    with pytest.warns(js.scaler.GuaranteeWarning):
+        slow = js.compile_step(dataclasses.replace(sc, psi=0.4))
     ref = js.Reference(3.0, 1.5, 0.0, 0.0)
     a = b = c = js.scaler_init(sc)
     for _ in range(300):
