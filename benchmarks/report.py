@@ -274,6 +274,20 @@ def section_limits_online(res: dict) -> list[str]:
          "window / Ruckig: median (min–max)"], rows)
 
 
+def section_faults(res: dict) -> list[str]:
+    return per_file(
+        res, "faults", "## Faults in the closed loop {#faults}",
+        "The paper's \"full\" scenario with one fault from period 2200 on (`benchmarks/faults.py`, "
+        "`jaxscale.testing.faults`): measurements lost or frozen for n periods, a bias step on the measured q, "
+        "an actuator weaker than the model. Excess: the set-point's q̇, q̈, q⃛ and the commanded τ, τ̇ over their "
+        "limits, fractions of the range; clipped: periods the plant saturated the torque; rejected: "
+        "measurements the loop's guard refused.",
+        ["fault", "severity", "path error [m]", "q̇", "q̈", "q⃛", "τ", "τ̇", "clipped", "rejected", "traversal [s]"],
+        lambda d: [[x["kind"], f"{x['severity']:g}", _f(x["error_curve"]), _f(x["viol_qd"], 2), _f(x["viol_qdd"], 2),
+                    _f(x["viol_qddd"], 2), _f(x["viol_tau"], 2), _f(x["viol_taud"], 2), f"{x['clipped']:.0f}",
+                    f"{x['fault_periods']:.0f}", _f(x["traversal_time"], 4)] for x in d["rows"]])
+
+
 def section_soak(res: dict) -> list[str]:
     return per_file(
         res, "soak", "## Soak {#soak}",
@@ -397,7 +411,8 @@ def page(res: dict) -> str:
              "rather than across tables. `benchmarks/README.md` lists every script.", ""]
     lines += targets(res) + [""]
     for sec in (section_latency, section_kernels, section_toppra, section_throughput, section_compile, section_suite,
-                section_friction, section_limits_online, section_soak, section_dynamics, section_comparisons):
+                section_friction, section_limits_online, section_faults, section_soak, section_dynamics,
+                section_comparisons):
         s = sec(res)
         if s:
             lines += s + [""]

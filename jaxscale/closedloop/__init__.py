@@ -2,12 +2,14 @@
 ``lax.scan`` over control periods (:func:`simulate`)."""
 
 from ._controller import Controller
+from ._faults import Faults
 from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, saturate, sensor_init
 from ._simulate import ClosedLoop, Metrics, Signals, distance_to_curve, simulate
 
 __all__ = [
     "ClosedLoop",
     "Controller",
+    "Faults",
     "Metrics",
     "Plant",
     "PlantState",

@@ -31,6 +31,7 @@ from ..path import Path, path_derivatives
 from ..scaler import Scaler, ScalerState, advance_clock, check_scaler, scaler_init, scaler_step, tied_state
 from ..timelaw import TimeLaw, check_time_law, reference_at
 from ._controller import Controller
+from ._faults import OK, Faults, inject, verdict
 from ._plant import Plant, PlantState, Sensor, SensorState, measure, plant_init, plant_step, sensor_init
 
 Array = jax.Array
@@ -61,6 +62,7 @@ class Signals(NamedTuple):
     tool: Array  # plant tool position at t_k
     error_curve: Array  # distance of the tool from the reference curve FK(f(·))
     error_point: Array  # distance from the moving reference point FK(q_d) (the set-point)
+    fault: Array  # the guard's verdict on the measurement (0 ok, 1 lost, 2 frozen; 0 without faults)
 
 
 class Metrics(NamedTuple):
@@ -83,6 +85,7 @@ class Metrics(NamedTuple):
     delay: Array  # traversal_time − the time u_d reaches the path end
     any_empty: Array
     any_nan: Array
+    fault_periods: Array  # periods whose measurement the guard rejected (ClosedLoop.faults)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,6 +102,9 @@ class ClosedLoop:
       direct: apply the time law without scaling (scenario (a)).
       discrete_rate: the torque-rate rows bound (τ_k − τ_{k−1})/T of the commanded torque
         (see :class:`~jaxscale.Measurement`); False: the continuous form (31) of the paper.
+      faults: sensor faults injected into the measurements (:class:`Faults`), with the guard
+        that rejects a lost or frozen measurement: the period then runs on the model and
+        the scaler brakes (:mod:`jaxscale.closedloop._faults`). None: neither.
     """
 
     scaler: Scaler
@@ -109,10 +115,11 @@ class ClosedLoop:
     direct: bool = False
     discrete_rate: bool = True
     curve_iterations: int = 3
+    faults: Faults | None = None
 
 
 jax.tree_util.register_dataclass(
-    ClosedLoop, data_fields=["scaler", "controller", "plant", "sensor", "q0"],
+    ClosedLoop, data_fields=["scaler", "controller", "plant", "sensor", "q0", "faults"],
     meta_fields=["direct", "discrete_rate", "curve_iterations"],
 )
 
@@ -164,15 +171,31 @@ class _Carry(NamedTuple):
     plant: PlantState
     sensor: SensorState
     tau_cmd: Array
+    k: Array  # the period's index
+    last: tuple  # the measurement delivered at k − 1 (q, q̇, q̈), for the frozen-sensor test
+    setpoint: tuple  # the set-point commanded at k − 1 (q_d, q̇_d, q̈_d): the state expected at k
+    error: tuple  # set-point − measurement at the last accepted measurement (held while rejected)
 
 
 def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Signals]:
     sc, ctrl = cl.scaler, cl.controller
     T = jnp.asarray(sc.dt, carry.plant.q.dtype)
     path: Path = sc.path
-    sn, (q_m, dq_m, ddq_m) = measure(cl.sensor, carry.sensor, carry.plant.q, carry.plant.dq, T)
+    sn, meas = measure(cl.sensor, carry.sensor, carry.plant.q, carry.plant.dq, T)
     ref = reference_at(time_law, carry.scaler.t, path.u_end)
     fs = carry.scaler.filter
+    delivered, fault, error = meas, jnp.zeros((), jnp.int32), carry.error
+    if cl.faults is not None:
+        delivered = inject(cl.faults, carry.k, meas, carry.last)
+        fault = verdict(delivered, carry.last, jnp.any(carry.setpoint[1] != 0))
+        bad = fault != OK
+        # a rejected measurement: the last set-point less the last accepted tracking error
+        # (the controller's feedback held, not switched off), and a stop
+        error = tuple(jnp.where(bad, e, x - m) for e, x, m in zip(carry.error, carry.setpoint, delivered, strict=True))
+        meas = tuple(jnp.where(bad, x - e, m) for m, x, e in zip(delivered, carry.setpoint, error, strict=True))
+        zero = jnp.zeros_like(fs.u)
+        ref = jax.tree.map(lambda r, h: jnp.where(bad, h, r), ref, type(ref)(fs.u, zero, zero, zero))
+    q_m, dq_m, ddq_m = meas
     if cl.direct:
         nxt = FilterState(ref.u, ref.du, ref.ddu, ref.dddu)
         t_next, t_error = advance_clock(carry.scaler, T)
@@ -202,9 +225,9 @@ def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Sig
         q_d=q_d, dq_d=dq_d, ddq_d=ddq_d, dddq_d=dddq_d, tau_cmd=tau_cmd, tau=tau,
         dtau_cmd=(tau_cmd - carry.tau_cmd) / T, tool=p,
         error_curve=distance_to_curve(cl, p, nxt.u),
-        error_point=_norm(p - cl.plant.robot.tool_position(q_d)),
+        error_point=_norm(p - cl.plant.robot.tool_position(q_d)), fault=fault,
     )
-    return _Carry(ss, ps, sn, tau_cmd), sig
+    return _Carry(ss, ps, sn, tau_cmd, carry.k + 1, delivered, (q_d, dq_d, ddq_d), error), sig
 
 
 def _step_metrics(cl: ClosedLoop, s: Signals, u_end, first: Array) -> Metrics:
@@ -228,6 +251,7 @@ def _step_metrics(cl: ClosedLoop, s: Signals, u_end, first: Array) -> Metrics:
         clipped=jnp.any(jnp.abs(s.tau - s.tau_cmd) > clip_tol).astype(jnp.int32),
         traversal_time=jnp.where(done, s.t, inf), delay=jnp.where(ref_done, s.t, inf),
         any_empty=jnp.any(s.empty), any_nan=~(finite[0] & finite[1] & finite[2] & finite[3]),
+        fault_periods=(s.fault != OK).astype(jnp.int32),
     )
 
 
@@ -239,7 +263,7 @@ def _reduce(a: Metrics, b: Metrics) -> Metrics:
     return Metrics(**out, clipped=a.clipped + b.clipped,
                    traversal_time=jnp.minimum(a.traversal_time, b.traversal_time),
                    delay=jnp.minimum(a.delay, b.delay), any_empty=a.any_empty | b.any_empty,
-                   any_nan=a.any_nan | b.any_nan)
+                   any_nan=a.any_nan | b.any_nan, fault_periods=a.fault_periods + b.fault_periods)
 
 
 def _finish(m: Metrics) -> Metrics:
@@ -265,8 +289,10 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
     dtype = jnp.result_type(float)
     u_end = jnp.asarray(path.u_end, dtype)
     q0 = path(jnp.zeros((), dtype)) if cl.q0 is None else jnp.asarray(cl.q0, dtype)
+    rest = (q0, jnp.zeros_like(q0), jnp.zeros_like(q0))
     carry = _Carry(scaler_init(cl.scaler, jnp.zeros((), dtype)), plant_init(cl.plant, q0),
-                   sensor_init(q0, key), jnp.zeros_like(q0))
+                   sensor_init(q0, key), jnp.zeros_like(q0), jnp.zeros((), jnp.int32), rest, rest,
+                   (jnp.zeros_like(q0),) * 3)
     carry = carry._replace(tau_cmd=cl.controller.model.inverse_dynamics(q0, 0 * q0, 0 * q0))
     # tied to the inputs: one pass of scan's fixpoint under vmap and jvp (``tie_to``)
     tie = tie_to(cl, time_law)
@@ -281,7 +307,8 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
         per = jax.vmap(lambda s, f: _step_metrics(cl, s, u_end, f))(sig, first)
         m = Metrics(**{k: jnp.max(getattr(per, k), 0) for k in _MAX}, clipped=jnp.sum(per.clipped),
                     traversal_time=jnp.min(per.traversal_time), delay=jnp.min(per.delay),
-                    any_empty=jnp.any(per.any_empty), any_nan=jnp.any(per.any_nan))
+                    any_empty=jnp.any(per.any_empty), any_nan=jnp.any(per.any_nan),
+                    fault_periods=jnp.sum(per.fault_periods))
         return sig, _finish(m)
 
     def body_r(c, _):
@@ -292,7 +319,8 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
 
     zero = jnp.zeros((), dtype)
     inf = jnp.asarray(jnp.inf, dtype)
-    init = Metrics(*(zero,) * len(_MAX), jnp.zeros((), jnp.int32), inf, inf, jnp.zeros((), bool), jnp.zeros((), bool))
+    init = Metrics(*(zero,) * len(_MAX), jnp.zeros((), jnp.int32), inf, inf, jnp.zeros((), bool), jnp.zeros((), bool),
+                   jnp.zeros((), jnp.int32))
     init = tie(init)
     (_, m), _ = lax.scan(body_r, (carry, init), None, length=n_steps)
     return _finish(m)

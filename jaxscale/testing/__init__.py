@@ -2,6 +2,6 @@
 ``import jaxscale``): the randomised property suite's cases and their re-checks outside
 jaxscale (:mod:`jaxscale.testing.cases`), the torque limits under MuJoCo's own friction loss
 (:mod:`jaxscale.testing.friction`), a speed reduction at a random period
-(:mod:`jaxscale.testing.online`), and the comparison with TOPP-RA
-(:mod:`jaxscale.testing.peers`, needs the ``peers`` extra), and benchmark results written
-with their manifest (:mod:`jaxscale.testing.results`)."""
+(:mod:`jaxscale.testing.online`), faults in the closed loop (:mod:`jaxscale.testing.faults`),
+the comparison with TOPP-RA (:mod:`jaxscale.testing.peers`, needs the ``peers`` extra), and
+benchmark results written with their manifest (:mod:`jaxscale.testing.results`)."""
