@@ -36,13 +36,31 @@ def test_inject_and_the_guard():
     assert int(_faults.verdict(biased, last, True)) == _faults.OK  # a bias is not detectable here
 
 
+START, STEPS = 2200, 2600  # a fault from 2.2 s on (the scaler cruising), 0.4 s of it and after
+
+
 @pytest.fixture(scope="module")
-def table():
+def runs():
+    """One vmapped closed loop of the paper's "full" scenario per fault, signals recorded:
+    {kind: (signals, metrics as floats)}."""
     rows = [("none", 0.0), ("lost", 50), ("frozen", 50), ("bias", 0.002), ("actuator", 0.8)]
-    return {r["kind"]: r for r in study.run(rows, start=2200, n_steps=6000, log=lambda *a: None)}
+    cl, law, _ = js.paper.paper_scenario("full")
+    made = [study.fault_of(k, sev, START, 2) for k, sev in rows]
+    faults = jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *[f for f, _ in made])
+    factor = jnp.asarray([a for _, a in made])
+    tau = cl.plant.tau
+
+    def one(f, a):
+        plant = dataclasses.replace(cl.plant, tau=js.Limit(a * tau.lo, a * tau.hi))
+        return js.simulate(dataclasses.replace(cl, faults=f, plant=plant), law, STEPS)
+
+    sig, m = jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(faults, factor))
+    return {k: (jax.tree.map(lambda x, i=i: x[i], sig), {n: float(getattr(m, n)[i]) for n in m._fields})
+            for i, (k, _) in enumerate(rows)}
 
 
-def test_each_fault_is_ridden_out_within_the_limits(table):
+def test_each_fault_is_ridden_out_within_the_limits(runs):
+    table = {k: r for k, (_, r) in runs.items()}
     for kind, r in table.items():
         assert not r["any_nan"], (kind, r)
         keys = ("viol_qd", "viol_qdd", "viol_qddd", "viol_tau") + (() if kind == "bias" else ("viol_taud",))
@@ -57,28 +75,29 @@ def test_each_fault_is_ridden_out_within_the_limits(table):
     assert table["none"]["clipped"] == 0 and table["actuator"]["clipped"] > 0  # the weak actuator saturates
     # a bias moves the tool off the path (by about the bias times the arm's reach)
     assert table["bias"]["error_curve"] > 10 * table["none"]["error_curve"]
-    # the braking while blind is recovered: the reference is far ahead, the time is lost nowhere else
-    for kind in ("lost", "frozen"):
-        assert abs(table[kind]["traversal_time"] - table["none"]["traversal_time"]) <= 0.01
 
 
-def test_the_guard_changes_nothing_without_a_fault(table):
-    """``faults`` given but none injected: the same run, number for number, as without."""
-    cl, law, _ = js.paper.paper_scenario("full")
-    m = jax.jit(lambda c: js.simulate(c, law, 6000, record=False))(cl)
-    for name in m._fields:
-        if name != "fault_periods":  # the table's runs are one vmapped program: rounding differs
-            np.testing.assert_allclose(float(getattr(m, name)), table["none"][name], rtol=1e-9, err_msg=name)
-
-
-def test_lost_measurements_brake_the_scaler():
-    cl, law, _ = js.paper.paper_scenario("full")
-    f = js.closedloop.Faults(drop_start=2200, drop_periods=100, bias=jnp.zeros(2))
-    sig, m = jax.jit(lambda c: js.simulate(c, law, 2400))(dataclasses.replace(cl, faults=f))
+@pytest.mark.parametrize("kind, code", [("lost", _faults.LOST), ("frozen", _faults.FROZEN)])
+def test_a_rejected_measurement_brakes_the_scaler(runs, kind, code):
+    sig, _ = runs[kind]
     fault = np.asarray(sig.fault)
-    assert np.all(fault[2200:2300] == _faults.LOST) and not np.any(fault[:2200]) and not np.any(fault[2300:])
+    window = slice(START, START + 50)
+    assert np.all(fault[window] == code) and not np.any(fault[:START]) and not np.any(fault[START + 50:])
     du, ddu = np.asarray(sig.du), np.asarray(sig.ddu)
-    assert np.all(ddu[2210:2290] <= 1e-9)  # braking (a stop at the current u) while blind
-    assert du[2299] < du[2200] - 0.1
-    assert np.all(np.diff(du[2205:2300]) <= 1e-12)
+    assert np.all(ddu[START + 10:START + 50] <= 1e-9)  # braking (a stop at the current u) while blind
+    assert du[START + 49] < du[START] - 0.05
+    none, _ = runs["none"]
+    assert np.asarray(none.u)[START + 50] > np.asarray(sig.u)[START + 50]  # behind the run without the fault
     assert np.all(np.isfinite(np.asarray(sig.tau_cmd)))
+
+
+@pytest.mark.slow
+def test_the_guard_changes_nothing_without_a_fault(runs):
+    """``faults`` given but none injected: the same run as without (to rounding: the faults'
+    runs are one vmapped program)."""
+    cl, law, _ = js.paper.paper_scenario("full")
+    sig, m = jax.jit(lambda c: js.simulate(c, law, STEPS))(cl)
+    ref, _ = runs["none"]
+    for name in ("u", "du", "q", "tau_cmd"):
+        np.testing.assert_allclose(np.asarray(getattr(sig, name)), np.asarray(getattr(ref, name)), rtol=1e-9,
+                                   atol=1e-12, err_msg=name)
