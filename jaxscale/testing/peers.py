@@ -35,6 +35,8 @@ import toppra.constraint
 
 import jaxscale as js
 
+from .friction import inverse
+
 DT = 1e-3
 
 
@@ -76,13 +78,8 @@ def c_model(name: str) -> mujoco.MjModel:
 
 
 def c_inverse(m, d, q, dq, ddq):
-    """τ of every sample (rows) by MuJoCo's C API."""
-    out = np.empty_like(q)
-    for i in range(q.shape[0]):
-        d.qpos[:], d.qvel[:], d.qacc[:] = q[i], dq[i], ddq[i]
-        mujoco.mj_inverse(m, d)
-        out[i] = d.qfrc_inverse
-    return out
+    """τ of every sample (rows) by MuJoCo's C API (:func:`jaxscale.testing.friction.inverse`)."""
+    return inverse(m, d, q, dq, ddq)
 
 
 def excess(x, lim) -> float:
