@@ -145,11 +145,9 @@ def psi_factor(scaler: Config):
     itself below the new R⁺. Either way the look-ahead brakes to targets no higher than the
     true ones.
     """
-    built = getattr(scaler, "curve_psi", None)
-    if built is None:
+    if scaler.curve_psi is None:
         return None
-    psi = jnp.asarray(scaler.psi)
-    return jnp.where(psi < built, psi / jnp.where(psi < built, built, 1.0), 1.0)
+    return jnp.minimum(jnp.asarray(scaler.psi) / scaler.curve_psi, 1.0)  # curve_psi > 0 (check_scaler)
 
 
 def _scaled(scaler: Config, x):

@@ -28,7 +28,15 @@ from ._limits import scaled
 from ._path_limits import PathSource
 from ._rows import Rows
 from ._tool import ToolSource
-from ._torque import TorqueSource, TorqueTerms, friction_band, rate_at_speed, speed_terms, torque_at_speed, torque_terms
+from ._torque import (
+    TorqueSource,
+    TorqueTerms,
+    rate_at_speed,
+    speed_terms,
+    torque_at_speed,
+    torque_terms,
+    with_friction_band,
+)
 from ._torque_rate import TorqueRateSource
 
 Array = jax.Array
@@ -88,7 +96,7 @@ def model_terms(cfg: Config, d, du, ddu, st, rate: bool = True) -> TorqueTerms |
     ``st`` at d: τ = a1·ü + a2(u̇) and (``rate`` and ``st`` with u-derivatives)
     τ̇ = a1·u⃛ + β(u̇)·ü + γ(u̇) (:func:`torque_at_speed`, :func:`rate_at_speed`), the a1, a2,
     b2 of (22)–(31) without an inverse-dynamics evaluation, with the friction's range
-    (:func:`friction_band`). None where ``st`` is None."""
+    (:func:`~jaxscale.bounds.friction_band`). None where ``st`` is None."""
     if st is None:
         return None
     a2 = torque_at_speed(cfg.robot, st, d, du)
@@ -96,8 +104,7 @@ def model_terms(cfg: Config, d, du, ddu, st, rate: bool = True) -> TorqueTerms |
     if rate and st.da1 is not None:
         beta, gamma = rate_at_speed(cfg.robot, st, d, du)
         b2 = beta * ddu[..., None] + gamma
-    band = friction_band(cfg.robot, d.f1 * du[..., None])
-    return TorqueTerms(st.a1, a2, b2, *(band or (None, None)))
+    return with_friction_band(cfg.robot, TorqueTerms(st.a1, a2, b2), d.f1 * du[..., None])
 
 
 def model_levels(cfg: Config, d, du, ddu, st):

@@ -70,7 +70,8 @@ def friction_band(robot, dq) -> tuple[Array, Array] | None:
     return v2 * (jnp.tanh((dq - delta) / eps) - t), v2 * (jnp.tanh((dq + delta) / eps) - t)
 
 
-def _with_band(robot, terms: TorqueTerms, dq) -> TorqueTerms:
+def with_friction_band(robot, terms: TorqueTerms, dq) -> TorqueTerms:
+    """``terms`` with the friction's range at joint velocity ``dq`` (:func:`friction_band`)."""
     band = friction_band(robot, dq)
     return terms if band is None else terms._replace(band_lo=band[0], band_hi=band[1])
 
@@ -101,7 +102,7 @@ def torque_terms(robot, d, du, ddu, measurement: Measurement | None = None, rate
     else:
         _, b2 = jax.jvp(robot.inverse_dynamics, (q, dq, qdd_d), (dq, ddq, qddd0))
         terms = TorqueTerms(a1, a2 + fb_a, b2 + fb_b)
-    return terms if measurement is not None else _with_band(robot, terms, dq)
+    return terms if measurement is not None else with_friction_band(robot, terms, dq)
 
 
 def _speed_terms_at(robot, q, f1, f2) -> SpeedTerms:

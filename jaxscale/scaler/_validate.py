@@ -108,7 +108,7 @@ def check_scaler(scaler) -> None:
     psi = np.asarray(scaler.psi, float)
     if not (np.all(np.isfinite(psi)) and np.all(psi > 0) and np.all(psi <= 1)):
         raise ValueError(f"psi: must be in (0, 1], got {psi}")
-    built = getattr(scaler, "curve_psi", None)
+    built = scaler.curve_psi
     if built is not None and concrete((built,)):
         if scaler.velocity_curve is None:
             raise ValueError("curve_psi: the ψ a velocity curve was built for; this scaler has no velocity_curve")
