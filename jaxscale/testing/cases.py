@@ -217,6 +217,12 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE):
             "probe": jnp.concatenate([probe["tau"][:, None], jnp.moveaxis(rate, 0, 1)], axis=1)}  # (3, 4, n)
 
 
+def range_excess(x, lo, hi) -> float:
+    """Worst excess of samples ``x`` over [lo, hi], a fraction of the range (0: within)."""
+    x, lo, hi = np.asarray(x), np.asarray(lo), np.asarray(hi)
+    return float(np.max(np.maximum(np.maximum(x - hi, lo - x), 0.0) / (hi - lo), initial=0.0))
+
+
 def c_torque(m, d, coulomb, eps, q, dq, ddq):
     """τ by MuJoCo's C ``mj_inverse`` plus the smooth Coulomb term V₂·tanh(q̇/ε), one sample."""
     d.qpos[:], d.qvel[:], d.qacc[:] = q, dq, ddq
@@ -234,11 +240,9 @@ def recheck(out: dict, c: dict, i: int, m, d, coulomb, eps, tol: float) -> tuple
     lim = {k: c["lims"][k] for k in ("tau", "taud")}
     qs, dqs, ddqs = out["probe"][i]
     taus = np.stack([c_torque(m, d, coulomb, eps, qs[r], dqs[r], ddqs[r]) for r in range(4)])
-    lo, hi = lim["tau"][0][i], lim["tau"][1][i]
-    e_tau = np.max(np.maximum(np.maximum(taus[0] - hi, lo - taus[0]), 0) / (hi - lo))
+    e_tau = range_excess(taus[0], lim["tau"][0][i], lim["tau"][1][i])
     rate = (taus[3] - taus[1]) / (2 * DT)
-    lo, hi = lim["taud"][0][i], lim["taud"][1][i]
-    e_rate = np.max(np.maximum(np.maximum(rate - hi, lo - rate), 0) / (hi - lo))
+    e_rate = range_excess(rate, lim["taud"][0][i], lim["taud"][1][i])
     vals = {"qd": out["qd"][i], "qdd": out["qdd"][i], "qddd": out["qddd"][i], "tau": e_tau, "taud": e_rate}
     flags = [k for k in KEYS if vals[k] > tol] + [k for k in ("nan", "unfinished", "empty") if out[k][i]]
     return vals, flags

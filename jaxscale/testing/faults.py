@@ -37,9 +37,11 @@ def fault_of(kind: str, severity: float, start: int, n_dof: int) -> tuple[js.clo
     return f, (float(severity) if kind == "actuator" else 1.0)
 
 
-def run(rows: list[tuple[str, float]], start: int = 2200, n_steps: int | None = None, log=print) -> list[dict]:
-    """The closed loop once per (kind, severity) in ``rows``; one record each: the
-    :class:`~jaxscale.closedloop.Metrics` as floats, with ``kind`` and ``severity``."""
+def simulate_rows(rows: list[tuple[str, float]], start: int = 2200, n_steps: int | None = None,
+                  record: bool = False):
+    """The closed loop once per (kind, severity) in ``rows``, as one vmapped program: what
+    :func:`jaxscale.simulate` returns (the metrics, with ``record`` the signals first), each
+    leaf with a leading axis over the rows, as NumPy arrays."""
     cl, law, n = js.paper.paper_scenario("full")
     n = n if n_steps is None else n_steps
     n_dof = cl.scaler.robot.n_dof
@@ -50,10 +52,21 @@ def run(rows: list[tuple[str, float]], start: int = 2200, n_steps: int | None = 
 
     def one(f, a):
         plant = dataclasses.replace(cl.plant, tau=js.Limit(a * tau.lo, a * tau.hi))
-        return js.simulate(dataclasses.replace(cl, faults=f, plant=plant), law, n, record=False)
+        return js.simulate(dataclasses.replace(cl, faults=f, plant=plant), law, n, record=record)
 
-    t0 = time.perf_counter()
-    m = jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(faults, factor))
-    log(f"  {len(rows)} closed-loop runs of {n} periods: {time.perf_counter() - t0:.0f} s")
-    return [{"kind": k, "severity": s, **{name: float(getattr(m, name)[i]) for name in m._fields}}
+    return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(faults, factor))
+
+
+def records(rows: list[tuple[str, float]], metrics) -> list[dict]:
+    """One record per row: the :class:`~jaxscale.closedloop.Metrics` as floats, with ``kind``
+    and ``severity``."""
+    return [{"kind": k, "severity": s, **{name: float(getattr(metrics, name)[i]) for name in metrics._fields}}
             for i, (k, s) in enumerate(rows)]
+
+
+def run(rows: list[tuple[str, float]], start: int = 2200, n_steps: int | None = None, log=print) -> list[dict]:
+    """The study table: :func:`records` of :func:`simulate_rows` (metrics only)."""
+    t0 = time.perf_counter()
+    m = simulate_rows(rows, start, n_steps)
+    log(f"  {len(rows)} closed-loop runs: {time.perf_counter() - t0:.0f} s")
+    return records(rows, m)

@@ -44,11 +44,6 @@ def inverse(m, d, q, dq, ddq) -> np.ndarray:
     return out
 
 
-def excess(tau, lo, hi) -> float:
-    """Worst excess of samples ``tau`` over [lo, hi], a fraction of the range (0: within)."""
-    return float(np.max(np.maximum(np.maximum(tau - hi, lo - tau), 0.0) / (hi - lo), initial=0.0))
-
-
 def run(name: str, n_cases: int, seed: int, bands, steps: int = 4000, log=print) -> list[dict]:
     """Scale ``n_cases`` random cases (:func:`jaxscale.testing.cases.draw`, seed ``seed``) with
     each friction band δ in ``bands`` and re-check every sample's torque until the path end.
@@ -81,8 +76,8 @@ def run(name: str, n_cases: int, seed: int, bands, steps: int = 4000, log=print)
             end = np.nonzero(s.done[i])[0]
             k = int(end[0]) if end.size else steps
             q, dq, ddq = s.q[i, :k], s.dq[i, :k], s.ddq[i, :k]
-            rec["mujoco"].append(excess(inverse(m_f, d_f, q, dq, ddq), lo, hi))
-            rec["tanh"].append(excess(inverse(m_0, d_0, q, dq, ddq) + v2 * np.tanh(dq / eps), lo, hi))
+            rec["mujoco"].append(cases.range_excess(inverse(m_f, d_f, q, dq, ddq), lo, hi))
+            rec["tanh"].append(cases.range_excess(inverse(m_0, d_0, q, dq, ddq) + v2 * np.tanh(dq / eps), lo, hi))
         rec["seconds"] = time.perf_counter() - t0
         log(f"  {name}: band {band:g}: {rec['seconds']:.0f} s, worst excess MuJoCo {max(rec['mujoco']):.3g}, "
             f"tanh {max(rec['tanh']):.3g}")

@@ -69,10 +69,6 @@ def ruckig_brake(dq, ddq, target, acc: tuple, jerk: float) -> float:
     return float(traj.duration)
 
 
-def _excess(x, lo, hi) -> float:
-    return float(np.max(np.maximum(np.maximum(x - hi, lo - x), 0.0) / (hi - lo), initial=0.0))
-
-
 def run(name: str, n_cases: int, seed: int, steps: int | None = None, curve: int = cases.CURVE, log=print) -> dict:
     """Run ``n_cases`` speed-reduction cases (see the module docstring).
 
@@ -124,8 +120,8 @@ def run(name: str, n_cases: int, seed: int, steps: int | None = None, curve: int
         out.append({
             "t_c": float(t[kc]), "psi": psi, "window": float(t[w_end] - t[kc]) if events else 0.0,
             "ruckig": brake, "events": len(events), "later_events": len(above) - len(events),
-            "excess": {"qd_after": _excess(fd1, lo_v, hi_v), "qdd": _excess(fd2, *lims["qdd"]),
-                       "qddd": _excess(fd3, *lims["qddd"]), "tau": _excess(tau, *lims["tau"])},
+            "excess": {"qd_after": cases.range_excess(fd1, lo_v, hi_v), "qdd": cases.range_excess(fd2, *lims["qdd"]),
+                       "qddd": cases.range_excess(fd3, *lims["qddd"]), "tau": cases.range_excess(tau, *lims["tau"])},
             "nan": bool(not np.all(np.isfinite(s.q[i])) or not np.all(np.isfinite(s.du[i]))),
             "empty": bool(np.any(s.empty[i, :n])), "finished": bool(end.size)})
     log(f"  {name}: {n_cases} cases, {time.perf_counter() - t0:.0f} s")

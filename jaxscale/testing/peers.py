@@ -35,6 +35,7 @@ import toppra.constraint
 
 import jaxscale as js
 
+from .cases import range_excess
 from .friction import inverse
 
 DT = 1e-3
@@ -84,8 +85,7 @@ def c_inverse(m, d, q, dq, ddq):
 
 def excess(x, lim) -> float:
     """Worst excess of samples ``x`` over ``lim``, as a fraction of the range (0: within)."""
-    lo, hi = np.asarray(lim.lo), np.asarray(lim.hi)
-    return float(np.max(np.maximum(np.maximum(x - hi, lo - x), 0.0) / (hi - lo)))
+    return range_excess(x, lim.lo, lim.hi)
 
 
 def recheck(m, d, q, dq, ddq, dt, lim) -> dict:

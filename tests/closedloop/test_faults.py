@@ -1,7 +1,6 @@
 """Sensor and actuator faults in the closed loop (``ClosedLoop.faults``): injected, detected
 by the loop's guard, ridden out within the limits, reported."""
 
-import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -44,19 +43,9 @@ def runs():
     """One vmapped closed loop of the paper's "full" scenario per fault, signals recorded:
     {kind: (signals, metrics as floats)}."""
     rows = [("none", 0.0), ("lost", 50), ("frozen", 50), ("bias", 0.002), ("actuator", 0.8)]
-    cl, law, _ = js.paper.paper_scenario("full")
-    made = [study.fault_of(k, sev, START, 2) for k, sev in rows]
-    faults = jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *[f for f, _ in made])
-    factor = jnp.asarray([a for _, a in made])
-    tau = cl.plant.tau
-
-    def one(f, a):
-        plant = dataclasses.replace(cl.plant, tau=js.Limit(a * tau.lo, a * tau.hi))
-        return js.simulate(dataclasses.replace(cl, faults=f, plant=plant), law, STEPS)
-
-    sig, m = jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(faults, factor))
-    return {k: (jax.tree.map(lambda x, i=i: x[i], sig), {n: float(getattr(m, n)[i]) for n in m._fields})
-            for i, (k, _) in enumerate(rows)}
+    sig, m = study.simulate_rows(rows, START, STEPS, record=True)
+    table = study.records(rows, m)
+    return {k: (jax.tree.map(lambda x, i=i: x[i], sig), table[i]) for i, (k, _) in enumerate(rows)}
 
 
 def test_each_fault_is_ridden_out_within_the_limits(runs):
