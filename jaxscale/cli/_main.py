@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=_plot)
     p = sub.add_parser("montecarlo", help="run a Monte-Carlo study of the closed loop (JSON file)")
     p.add_argument("study")
-    p.add_argument("--out", default="montecarlo", help="output folder (default: montecarlo)")
+    p.add_argument("-o", "--out", default="montecarlo", help="output folder (default: montecarlo)")
     p.set_defaults(func=_montecarlo)
     p = sub.add_parser("model", help="print the path of a built-in model's MJCF file")
     p.add_argument("name")

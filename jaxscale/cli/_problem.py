@@ -26,6 +26,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._util.memory import fits, parse_bytes, physical_memory, too_large
+
 TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
 VELOCITY_CURVE = 512
@@ -40,12 +42,19 @@ def bytes_per_period(n_joints: int) -> int:
     return 3 * 8 * (48 + 8 * n_joints)
 
 
-def physical_memory() -> int | None:
-    """This machine's memory in bytes (None where the OS does not say)."""
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):
-        return None
+def path_bytes(n_waypoints: int, n_joints: int) -> int:
+    """An upper estimate of the bytes a spline path of ``n_waypoints`` keeps while it is built
+    and scaled: its waypoints, second differences, solve bands and second derivatives, and
+    their copies as arguments of the compiled scan (16 arrays of n_waypoints × n_joints)."""
+    return 16 * 8 * n_waypoints * max(n_joints, 1)
+
+
+def check_memory(key: str, what: str, need: int) -> None:
+    """Raise :class:`ProblemError` naming ``key`` where ``need`` bytes exceed half of this
+    machine's memory (:func:`physical_memory`); nothing is allocated."""
+    have = physical_memory()
+    if not fits(need, have):
+        raise ProblemError(too_large(key, what, need, have))
 
 
 class ProblemError(ValueError):
@@ -139,8 +148,12 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     p = problem["path"]
     kind = _keys("path", p, {"kind", "waypoints", "a", "b"}).get("kind")
     if kind == "spline":
+        waypoints = p.get("waypoints")
+        if isinstance(waypoints, list) and waypoints and isinstance(waypoints[0], list):
+            check_memory("path.waypoints", f"a spline of {len(waypoints)} waypoints x {len(waypoints[0])} joints",
+                         path_bytes(len(waypoints), len(waypoints[0])))
         try:
-            path = _path.spline_path(jnp.asarray(np.asarray(p.get("waypoints"), dtype=float)))
+            path = _path.spline_path(jnp.asarray(np.asarray(waypoints, dtype=float)))
         except (TypeError, ValueError) as err:  # ragged lists, non-numbers, shape, NaN
             raise ProblemError(f"path.waypoints: {err}") from err
     elif kind == "rp_ellipse":
@@ -152,11 +165,11 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     n_joints = int(np.asarray(path(jnp.asarray(0.0))).shape[-1])
     # refuse a horizon whose samples cannot fit, before anything is compiled or allocated
     n_steps = int(math.ceil(duration / dt))
-    need, have = n_steps * bytes_per_period(n_joints), physical_memory()
-    if have is not None and need > have / 2:
-        raise ProblemError(f"duration: {duration:g} s at dt {dt:g} s is {n_steps:.3g} periods, whose samples would "
-                           f"need ~{need / 1e9:.3g} GB, more than half of this machine's {have / 1e9:.3g} GB; "
-                           "shorten duration or raise dt (the run stops at the path end anyway)")
+    try:
+        check_memory("duration", f"{duration:g} s at dt {dt:g} s is {n_steps:.3g} periods, whose samples",
+                     n_steps * bytes_per_period(n_joints))
+    except ProblemError as err:
+        raise ProblemError(f"{err}; shorten duration or raise dt (the run stops at the path end anyway)") from None
 
     tl = problem["time_law"]
     kind = _keys("time_law", tl, {"kind", "speed", "distance", "v_max", "a_max", "j_max"}).get("kind")
@@ -237,6 +250,37 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     return Problem(scaler, law, n_steps, dt, names, tuple(notes), tuple(warnings))
 
 
+def save_npz(out: str, data: dict) -> str:
+    """Write ``data`` as ``out`` (``.npz`` appended where missing, as ``np.savez`` does) through
+    a temporary file beside it, renamed into place once complete: an interrupted or failed
+    write leaves no partial result. Returns the file written."""
+    final = out if str(out).endswith(".npz") else f"{out}.npz"
+    tmp = f"{final}.partial"
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **data)
+        os.replace(tmp, final)
+    except BaseException as err:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            raise ProblemError(f"output: cannot write {final}: {err.strerror or err}") from err
+        raise
+    return final
+
+
+def check_output(out: str) -> None:
+    """Raise :class:`ProblemError` where ``out`` cannot be written (its folder missing, or a
+    folder itself), before the run rather than after it."""
+    final = pathlib.Path(out if str(out).endswith(".npz") else f"{out}.npz")
+    folder = final.parent
+    if final.is_dir():
+        raise ProblemError(f"output: {final} is a folder")
+    if not folder.is_dir():
+        raise ProblemError(f"output: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ProblemError(f"output: the folder {folder} is not writable")
+
+
 CHUNK = 1000  # periods per compiled call of the command line's scan (it stops at the path end)
 
 
@@ -255,6 +299,11 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
 
     say = progress or (lambda msg: None)
     try:
+        size = pathlib.Path(src).stat().st_size
+    except OSError as err:
+        raise ProblemError(f"cannot read it: {err}") from err
+    check_memory("problem", f"reading a JSON file of {size / 1e6:.3g} MB", parse_bytes(size))
+    try:
         problem = json.loads(pathlib.Path(src).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ProblemError(f"cannot read it: {err}") from err
@@ -262,6 +311,7 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
         raise ProblemError("cannot read it: its JSON is nested too deeply") from err
     say(f"loading {src}")
     built = build(problem, pathlib.Path(src).parent)
+    check_output(out)
     scaler, law, n = built.scaler, built.law, built.n_steps
     for note in built.notes:
         say(note)
@@ -299,7 +349,7 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
     data.update({f"limit_{k}": np.broadcast_to(np.stack([np.asarray(v.lo, float), np.asarray(v.hi, float)]),
                                                 (2, n_joints))
                  for k, v in scaler.limits._asdict().items() if v is not None})
-    np.savez(out, **data)
+    save_npz(out, data)
     if plot is not None:
         from ._plot import plot_result
 

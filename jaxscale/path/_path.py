@@ -14,7 +14,6 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ._kinematics import vee
 
@@ -152,8 +151,10 @@ def spline_path(waypoints) -> Path:
     ``waypoints`` has shape (N + 1, n_joints), N ≥ 1, or (B, N + 1, n_joints) for a batch of
     B splines (one batched Path, as :func:`stack_paths` would give, in one solve). The
     spline is C² with f'' = 0 at the ends; f''' is piecewise constant (it jumps at the
-    knots). The coefficients are computed with ``jnp`` so that the spline is differentiable
-    in its waypoints.
+    knots). The knots' second derivatives solve the spline's tridiagonal system
+    (4·mᵢ + mᵢ₋₁ + mᵢ₊₁ = 6·(wᵢ₋₁ − 2·wᵢ + wᵢ₊₁)/h², m₀ = m_N = 0) with
+    ``jax.lax.linalg.tridiagonal_solve``: time and memory linear in N, and differentiable
+    in the waypoints.
     """
     w = jnp.asarray(waypoints)
     if w.ndim not in (2, 3) or w.shape[-2] < 2:
@@ -165,10 +166,12 @@ def spline_path(waypoints) -> Path:
     if n_seg == 1:
         m = jnp.zeros_like(w)
     else:
-        k = n_seg - 1
-        a = 4.0 * np.eye(k) + np.eye(k, k=1) + np.eye(k, k=-1)
         rhs = 6.0 / h**2 * (w[..., 2:, :] - 2.0 * w[..., 1:-1, :] + w[..., :-2, :])
-        inner = jnp.linalg.solve(jnp.asarray(a, w.dtype), rhs)  # broadcasts over the batch
+        # the bands have the batch dimensions of rhs; the first lower and the last upper
+        # entry lie outside the matrix and are 0, as the solver requires
+        band = jnp.ones(rhs.shape[:-1], w.dtype)
+        lower, upper = band.at[..., 0].set(0.0), band.at[..., -1].set(0.0)
+        inner = jax.lax.linalg.tridiagonal_solve(lower, 4.0 * band, upper, rhs)
         zero = jnp.zeros((*w.shape[:-2], 1, w.shape[-1]), w.dtype)
         m = jnp.concatenate([zero, inner, zero], axis=-2)
     return Path(_spline_fn, {"waypoints": w, "second": m}, jnp.ones(w.shape[:-2], w.dtype))

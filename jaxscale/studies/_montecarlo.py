@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._util.memory import compiled_bytes, device_memory, fits, parse_bytes, physical_memory, too_large
 from .._util.progress import bar
 from ..bounds import Limit
 from ..closedloop import ClosedLoop, Metrics, Sensor, simulate
@@ -61,19 +62,24 @@ class Study:
     lookahead_points: int = LOOKAHEAD_POINTS
 
     def __post_init__(self):
-        if self.n_samples < 1:
-            raise ValueError(f"n_samples: must be >= 1, got {self.n_samples}")
-        if self.chunk_size < 1:
-            raise ValueError(f"chunk_size: must be >= 1, got {self.chunk_size}")
-        la = self.lookahead_points
-        if not isinstance(la, int) or isinstance(la, bool) or la < 0:
-            raise ValueError(f"lookahead_points: an int >= 0, got {la!r}")
+        for name in ("n_samples", "seed", "n_steps", "chunk_size", "lookahead_points"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise ValueError(f"{name}: expected an integer, got {v!r}")
+        for name, least in (("n_samples", 1), ("n_steps", 1), ("chunk_size", 1), ("lookahead_points", 0)):
+            if getattr(self, name) < least:
+                raise ValueError(f"{name}: must be >= {least}, got {getattr(self, name)}")
+        for name in ("mass", "inertia"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not 0 <= v < 1:
+                raise ValueError(f"{name}: a perturbation range in [0, 1), got {v!r}")
         for name in ("viscous", "coulomb", "noise_std", "axes", "tau_scale"):
-            lo, hi = getattr(self, name)
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-                raise ValueError(f"{name}: need finite lo <= hi, got {(lo, hi)}")
-        if not 0 <= self.mass < 1 or not 0 <= self.inertia < 1:
-            raise ValueError("mass, inertia: perturbation ranges must be in [0, 1)")
+            v = getattr(self, name)
+            ok = isinstance(v, (tuple, list)) and len(v) == 2 and all(
+                isinstance(x, (int, float, np.number)) and not isinstance(x, bool) for x in v)
+            if not ok or not (np.isfinite(v[0]) and np.isfinite(v[1]) and v[0] <= v[1]):
+                raise ValueError(f"{name}: need [lo, hi], finite numbers with lo <= hi, got {v!r}")
+            object.__setattr__(self, name, (v[0], v[1]))
 
 
 class Draws(NamedTuple):
@@ -133,28 +139,54 @@ def run_sample(study: Study, d: Draws) -> Metrics:
     return simulate(sample_closed_loop(base, d), law, study.n_steps, d.key, record=False)
 
 
+def sample_bytes(n_body: int) -> int:
+    """An upper estimate of the host bytes one sample of a study keeps: its draws (two
+    per-body factors, six scalars, a key) and metrics (:class:`~jaxscale.closedloop.Metrics`),
+    each as a float64, three times (the draws, a chunk's copy, the joined results)."""
+    return 3 * 8 * (2 * n_body + 8 + len(Metrics._fields))
+
+
+def check_chunk(compiled, chunk: int) -> None:
+    """Raise ``ValueError`` naming ``chunk_size`` where the compiled chunk would need more than
+    half of its device's memory (XLA's memory analysis of the program, before it runs)."""
+    need = compiled_bytes(compiled)
+    have = device_memory(jax.devices()[0])
+    if need is not None and not fits(need, have):
+        raise ValueError(too_large("chunk_size", f"a chunk of {chunk} samples (XLA's estimate of the compiled "
+                                   "closed loop, per device)", need, have) + "; lower chunk_size")
+
+
 def run_study(study: Study, progress: Callable[[str], None] | None = None, shard: bool = True) -> tuple[Draws, Metrics]:
     """Run every sample of ``study``; returns (draws, per-sample metrics), numpy arrays.
 
-    Chunks of ``chunk_size`` samples (rounded up to a multiple of the device count) are
+    Before anything is drawn, the samples' draws and metrics are checked against this
+    machine's memory (:func:`sample_bytes`), and the compiled chunk against its device's
+    (:func:`check_chunk`); either raises ``ValueError`` naming the key.
+    Chunks of ``chunk_size`` samples (at most ``n_samples``, rounded up to a multiple of the device count) are
     vmapped; with ``shard`` each chunk's batch axis is split over all visible devices
     (``jax.sharding.NamedSharding`` on a one-axis mesh). The last chunk is padded by
     repeating its final sample and the padding dropped.
     """
     base, _ = _base(study)
     n_body = int(base.plant.robot.model.nbody)
+    need, have = study.n_samples * sample_bytes(n_body), physical_memory()
+    if not fits(need, have):
+        raise ValueError(too_large("n_samples", f"{study.n_samples} samples' draws and metrics", need, have))
     draws = draw(study, n_body)
     n_dev = len(jax.devices()) if shard else 1
-    chunk = -(-study.chunk_size // n_dev) * n_dev
+    chunk = -(-min(study.chunk_size, study.n_samples) // n_dev) * n_dev
     fn = jax.jit(jax.vmap(lambda d: run_sample(study, d)))
     mesh = batch_mesh() if shard else None
-    out, t0 = [], time.perf_counter()
+    out, t0, compiled = [], time.perf_counter(), None
     for start in range(0, study.n_samples, chunk):
         idx = np.minimum(np.arange(start, start + chunk), study.n_samples - 1)
         part = jax.tree.map(lambda x: x[idx], draws)
         if mesh is not None:
             part, _ = shard_batch(part, mesh)
-        m = jax.tree.map(np.asarray, fn(part))
+        if compiled is None:  # every chunk has the first one's shapes and shardings
+            compiled = fn.lower(part).compile()
+            check_chunk(compiled, chunk)
+        m = jax.tree.map(np.asarray, compiled(part))
         keep = min(chunk, study.n_samples - start)
         out.append(jax.tree.map(lambda x: x[:keep], m))
         if progress is not None:
@@ -240,16 +272,26 @@ def write_study(study: Study, draws: Draws, metrics: Metrics, out: str | pathlib
 
 
 def load_study(path: str | pathlib.Path) -> Study:
-    """A :class:`Study` from a JSON file of its fields (unknown keys are an error)."""
+    """A :class:`Study` from a JSON file of its fields; raises ``ValueError`` naming the file's
+    key for an unknown key or a value of the wrong type, and for a file that cannot be read,
+    is nested too deeply, or is too large to parse on this machine."""
+    path = pathlib.Path(path)
     try:
-        spec = json.loads(pathlib.Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"study: cannot read {path}: {err}") from err
+        size = path.stat().st_size
+        if not fits(parse_bytes(size), physical_memory()):
+            raise ValueError(too_large("study", f"reading a JSON file of {size / 1e6:.3g} MB", parse_bytes(size),
+                                       physical_memory()))
+        spec = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"study: cannot read it: {err}") from err
+    except RecursionError as err:
+        raise ValueError("study: cannot read it: its JSON is nested too deeply") from err
+    if not isinstance(spec, dict):
+        raise ValueError(f"study: expected an object of the study's fields, got {type(spec).__name__}")
     fields = {f.name for f in dataclasses.fields(Study)}
     unknown = sorted(set(spec) - fields)
     if unknown:
         raise ValueError(f"study: unknown keys {unknown}; known: {sorted(fields)}")
-    spec = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
     return Study(**spec)
 
 

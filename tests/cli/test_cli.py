@@ -221,3 +221,54 @@ def test_friction_band_of_the_problem_file_reaches_the_robot():
     problem = _problem.build({**GOOD, "robot": {"model": "rp", "friction_band": 0.125}})
     assert problem.scaler.robot.friction_band == 0.125
     assert _problem.build({**GOOD, "robot": "rp"}).scaler.robot.friction_band == js.load_robot("rp").friction_band
+
+
+def test_memory_estimates_refuse_before_anything_is_allocated(tmp_path, capsys, monkeypatch):
+    """The estimates against a machine of 1 MB (``physical_memory`` patched): a problem file
+    too large to parse, a spline of too many waypoints; each a one-line error naming its key,
+    exit status 2, no output. The same files pass on this machine."""
+    waypoints = np.random.default_rng(0).uniform(0, 0.5, (3000, 2)).round(6).tolist()
+    many = {**GOOD, "path": {"kind": "spline", "waypoints": waypoints}}
+    text = json.dumps(many)
+    out = tmp_path / "out.npz"
+    path = tmp_path / "problem.json"
+    path.write_text(text)
+    monkeypatch.setattr(_problem, "physical_memory", lambda: 2_000_000)
+    assert cli.main(["scale", str(path), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "problem: reading a JSON file of" in err, err
+    assert "more than half of this machine's 0.002 GB" in err and not out.exists()
+    # parsed, the 3000 waypoints' arrays (0.77 MB) do not fit half of 1 MB: refused before the
+    # horizon's check (which would also refuse) and before the spline is built
+    monkeypatch.setattr(_problem, "physical_memory", lambda: 1_000_000)
+    with pytest.raises(_problem.ProblemError, match=r"^path.waypoints: a spline of 3000 waypoints x 2 joints"):
+        _problem.build(many)
+    monkeypatch.undo()
+    assert _problem.build(many).scaler.path.params["waypoints"].shape == (3000, 2)
+
+
+@pytest.mark.parametrize("output, message", [
+    ("no/such/folder/out.npz", "output: the folder no/such/folder does not exist"),
+    ("taken", "output: taken.npz is a folder"),  # .npz appended, as np.savez does
+])
+def test_an_unwritable_output_is_refused_before_the_run(tmp_path, capsys, monkeypatch, output, message):
+    monkeypatch.chdir(tmp_path)
+    path = _write(tmp_path, GOOD)
+    (tmp_path / "taken.npz").mkdir()
+    assert cli.main(["scale", str(path), "-o", output, "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+
+
+def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
+    def broken(fh, **data):
+        fh.write(b"PK\x03\x04 half a zip")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(_problem.ProblemError, match="output: cannot write .*No space left on device"):
+        _problem.save_npz(str(tmp_path / "out"), {"t": np.zeros(3)})
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    assert _problem.save_npz(str(tmp_path / "out"), {"t": np.zeros(3)}) == str(tmp_path / "out.npz")
+    assert [p.name for p in tmp_path.iterdir()] == ["out.npz"]

@@ -71,6 +71,51 @@ def test_spline_interpolates_and_is_c2():
     np.testing.assert_allclose(p.derivatives(jnp.asarray(0.0)).f2, 0.0, atol=1e-9)  # natural end
 
 
+def test_spline_matches_scipy_natural_cubic_spline():
+    """An independent reference: SciPy's natural cubic spline through the same knots, its
+    value and first three derivatives (f‴ just inside each cell, where it is constant)."""
+    from scipy.interpolate import CubicSpline
+
+    w = np.random.default_rng(3).normal(size=(9, 3))
+    ref = CubicSpline(np.linspace(0, 1, 9), w, bc_type="natural")
+    p = js.spline_path(w)
+    for u in np.linspace(0.01, 0.99, 23):
+        d = p.derivatives(jnp.asarray(u))
+        for order, got in enumerate((d.f, d.f1, d.f2, d.f3)):
+            np.testing.assert_allclose(got, ref(u, order), rtol=1e-10, atol=1e-10 * 8**order)
+
+
+def test_spline_of_many_waypoints_is_linear_in_their_count():
+    """2·10⁵ waypoints: a dense solve would need a 320 GB matrix; the banded one stays
+    linear, and its knots' second derivatives match SciPy's (a different algorithm)."""
+    from scipy.interpolate import CubicSpline
+
+    n = 200_001
+    x = np.linspace(0, 1, n)
+    # random knots: their second differences are O(1), so both solves see a well-conditioned
+    # right-hand side (a smooth curve's would be rounding-dominated at h = 5e-6)
+    w = np.random.default_rng(5).normal(size=(n, 2))
+    m = np.asarray(js.spline_path(w).params["second"])
+    ref = CubicSpline(x, w, bc_type="natural")(x, 2)
+    np.testing.assert_allclose(m, ref, rtol=0, atol=1e-10 * np.max(np.abs(ref)))
+
+
+def test_spline_gradient_in_the_waypoints_matches_finite_differences():
+    w = np.random.default_rng(4).normal(size=(6, 2))
+
+    def loss(w_):
+        d = js.spline_path(w_).derivatives(jnp.asarray(0.37))
+        return jnp.sum(d.f * d.f2) + jnp.sum(d.f3)
+
+    g = np.asarray(jax.grad(loss)(jnp.asarray(w)))
+    eps, fd = 1e-6, np.zeros_like(w)
+    for idx in np.ndindex(*w.shape):
+        e = np.zeros_like(w)
+        e[idx] = eps
+        fd[idx] = (float(loss(jnp.asarray(w + e))) - float(loss(jnp.asarray(w - e)))) / (2 * eps)
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-6)
+
+
 def test_spline_batch_vmaps():
     ws = np.random.default_rng(2).normal(size=(5, 4, 2))
     batch = js.stack_paths([js.spline_path(w) for w in ws])

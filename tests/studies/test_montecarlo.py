@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import jaxscale as js
+from jaxscale import cli
 
 # Without the look-ahead: these tests are about batching, chunking and sharding, and the
 # closed loop compiles several times faster (the look-ahead is in test_closed_loop).
@@ -54,6 +55,46 @@ def test_bad_study_arguments_are_named(tmp_path):
     p.write_text(json.dumps({"n_sample": 3}))
     with pytest.raises(ValueError, match="unknown keys"):
         js.studies.load_study(p)
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[" * 100000 + "]" * 100000, "nested too deeply"),
+    ("[1, 2]", "study: expected an object"),
+    ('{"n_samples": ', "study: cannot read"),
+    ('{"n_samples": "many"}', "n_samples: expected an integer, got 'many'"),
+    ('{"n_samples": 2.5}', "n_samples: expected an integer"),
+    ('{"chunk_size": true}', "chunk_size: expected an integer"),
+    ('{"seed": null}', "seed: expected an integer"),
+    ('{"mass": "0.1"}', "mass: a perturbation range in [0, 1)"),
+    ('{"axes": [1, "x"]}', "axes: need [lo, hi]"),
+    ('{"axes": 1.0}', "axes: need [lo, hi]"),
+    ('{"noise_std": [0, 1, 2]}', "noise_std: need [lo, hi]"),
+    ('{"tau_scale": [1, NaN]}', "tau_scale: need [lo, hi]"),
+    ('{"n_steps": 0}', "n_steps: must be >= 1"),
+    ('{"n_samples": 10000000000000}', "n_samples: 10000000000000 samples' draws and metrics would need"),
+])
+def test_hostile_study_files_get_one_line_and_no_output(tmp_path, capsys, text, key):
+    path = tmp_path / "study.json"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert cli.main(["montecarlo", str(path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"jaxscale montecarlo: error: {path}: "), err
+    assert key in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_a_chunk_that_cannot_fit_its_device_is_refused_before_it_runs(monkeypatch):
+    """``check_chunk`` reads XLA's memory analysis of the compiled program (here 2 × 8 MB of
+    argument and output) and compares it with the device's memory."""
+    from jaxscale.studies import _montecarlo
+
+    compiled = jax.jit(lambda x: 2.0 * x).lower(jax.ShapeDtypeStruct((1000, 1000), jnp.float64)).compile()
+    monkeypatch.setattr(_montecarlo, "device_memory", lambda device: 64_000_000)
+    _montecarlo.check_chunk(compiled, 1000)  # 16 MB of 32 MB
+    monkeypatch.setattr(_montecarlo, "device_memory", lambda device: 20_000_000)
+    with pytest.raises(ValueError, match=r"^chunk_size: a chunk of 1000 samples .* would need ~0.016 GB"):
+        _montecarlo.check_chunk(compiled, 1000)
 
 
 def test_write_study(tmp_path, study_run):
