@@ -4,7 +4,9 @@
                               [--lookahead 16] [--window 10000] [--json F]
 
 The RP robot on the paper's ellipse driven lap after lap (a path of as many laps as the run
-needs, u ∈ [0, 2π·laps]) with the paper's five limits and look-ahead, the reference
+needs, u ∈ [0, 2π·laps]) with the paper's five limits and look-ahead (without the path's
+plan: a 512-point velocity curve over a hundred laps would be a few points per lap, so the
+look-ahead evaluates its preview points itself, and a step costs more than with a plan), the reference
 u_d = v·t at a speed the limits allow everywhere, so that u follows u_d exactly once it has
 caught up and any growth of u − u_d is drift. Each period the step is called from Python
 with the state it returned, as a 1 kHz loop would. Reported per dtype: |u − u_d| in the first
@@ -66,8 +68,10 @@ def soak(periods: int, dtype: str, speed: float, lookahead: int, window: int, lo
     compile_s = time.perf_counter() - t0
     names = ("qd", "qdd", "qddd", "tau", "taud")
     worst = dict.fromkeys(names, -np.inf)
-    lag = np.empty(periods)
-    calls = np.empty(periods)
+    # written through now, so that their pages are resident before the first memory reading
+    # (an untouched array's pages would count as growth when the loop fills them)
+    lag = np.full(periods, np.nan)
+    calls = np.full(periods, np.nan)
     bad = empty = 0
     rss = []
     for k in range(periods):

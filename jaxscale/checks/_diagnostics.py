@@ -138,6 +138,78 @@ def _above(t, dq, moving, qd, psi, names) -> list[Event]:
     return out
 
 
+class LoopEvent(NamedTuple):
+    """One run of consecutive periods of a closed-loop run (:class:`~jaxscale.Signals`) in
+    which something went wrong: a measurement lost or frozen (the loop's guard rejected it),
+    the actuator clipping the commanded torque, or an empty bound interval."""
+
+    kind: str  # "measurement lost", "measurement frozen", "torque clipped", "<level> interval empty"
+    t_first: float
+    t_last: float
+    n_periods: int
+    joints: tuple[str, ...]  # the joints concerned (clipped torques); () where the whole state is
+    action: str
+
+    def __str__(self) -> str:
+        where = f" ({', '.join(self.joints)})" if self.joints else ""
+        return (f"{self.kind}{where} for {self.n_periods} periods, t = {self.t_first:.4f} … {self.t_last:.4f} s; "
+                f"{self.action}")
+
+
+LOOP_ACTION = {
+    "measurement lost": "the periods ran on the last set-point less the last accepted tracking error (the "
+                        "feedback held) and the scaler braked toward a stop until measurements returned",
+    "measurement frozen": "as for a lost measurement: the repeated value was rejected, the feedback held and "
+                          "the scaler braked toward a stop",
+    "torque clipped": "the plant applied its own limit instead of the commanded torque: the actuator is weaker "
+                      "than the model the scaler plans with, so the path error grows",
+}
+
+
+def diagnose_loop(signals, joint_names=None, *, limits=None) -> list[LoopEvent]:
+    """Events of an unbatched closed-loop run: when its measurements were rejected (lost or
+    frozen, ``Signals.fault``), when the actuator clipped the commanded torque
+    (``Signals.tau`` off ``Signals.tau_cmd`` by more than ``CLIP_TOL`` of the torque range, the
+    periods :class:`~jaxscale.Metrics` counts as ``clipped``) and which joints, and when a
+    bound interval was empty (``Signals.empty``). A bias on the measurements is not detectable from the signals
+    and gives no event (docs/guide/closed_loop.md#faults).
+
+    Args:
+      signals: the recorded :class:`~jaxscale.Signals` of :func:`~jaxscale.simulate`
+        (``record=True``), unbatched.
+      joint_names: the joints' names for the messages (None: ``joint k``).
+      limits: the scaler's :class:`~jaxscale.JointLimits` (``ClosedLoop.scaler.limits``), whose
+        torque range sets the clipping tolerance, as in the run's metrics (None: 1e-9).
+    Returns:
+      the events, by time; an empty list: every measurement accepted, no torque clipped, no
+      empty interval.
+    """
+    from ..closedloop._faults import FROZEN, LOST
+    from ..closedloop._simulate import clipped_torque
+
+    t = np.asarray(signals.t)
+    fault = np.asarray(signals.fault)
+    if t.ndim != 1:
+        raise ValueError(f"signals: expected one unbatched run (t of shape (n,)), got {t.shape}")
+    tau, cmd = np.asarray(signals.tau), np.asarray(signals.tau_cmd)
+    n = tau.shape[-1]
+    names = tuple(str(x) for x in joint_names) if joint_names is not None else tuple(f"joint {k}" for k in range(n))
+    events = []
+    for code, kind in ((LOST, "measurement lost"), (FROZEN, "measurement frozen")):
+        events += [LoopEvent(kind, float(t[a]), float(t[z]), int(z - a + 1), (), LOOP_ACTION[kind])
+                   for a, z in _runs(fault == code)]
+    clipped = clipped_torque(tau, cmd, None if limits is None else limits.tau, np)
+    for a, z in _runs(np.any(clipped, axis=1)):
+        joints = tuple(names[j] for j in np.flatnonzero(np.any(clipped[a:z + 1], axis=0)))
+        events.append(LoopEvent("torque clipped", float(t[a]), float(t[z]), int(z - a + 1), joints,
+                                LOOP_ACTION["torque clipped"]))
+    empty = np.asarray(signals.empty, bool)
+    for lev in range(3):
+        events += [LoopEvent(f"{LEVELS[lev]} interval empty", float(t[a]), float(t[z]), int(z - a + 1), (),
+                             ACTION[lev]) for a, z in _runs(empty[:, lev])]
+    return sorted(events, key=lambda ev: ev.t_first)
+
+
 # --- checkify: the same flags as run-time errors, where the user asks for them ----------
 
 def _first_check(mask, t, msg: str, **fmt) -> None:

@@ -65,6 +65,18 @@ class Signals(NamedTuple):
     fault: Array  # the guard's verdict on the measurement (0 ok, 1 lost, 2 frozen; 0 without faults)
 
 
+CLIP_TOL = 1e-4  # of the torque range: the least clipping counted (Metrics.clipped, diagnose_loop)
+
+
+def clipped_torque(tau, tau_cmd, tau_limit: Limit | None, xp=jnp):
+    """Per joint, whether the applied torque differs from the commanded one by more than
+    :data:`CLIP_TOL` of the torque limit's range (1e-9 without a torque limit): the torque
+    rows' prediction of u̇_{k+1} neglects the T²/2·u⃛ term, so the commanded torque can exceed
+    its limit by ~3e-5 of the range, which is not counted. ``xp``: ``jnp`` or ``numpy``."""
+    tol = CLIP_TOL * (xp.asarray(tau_limit.hi) - xp.asarray(tau_limit.lo)) if tau_limit is not None else 1e-9
+    return xp.abs(xp.asarray(tau) - xp.asarray(tau_cmd)) > tol
+
+
 class Metrics(NamedTuple):
     """Per-run summary (maxima over the run; violations as fractions of each limit's range).
 
@@ -237,9 +249,6 @@ def _step_metrics(cl: ClosedLoop, s: Signals, u_end, first: Array) -> Metrics:
     done = s.u >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end))
     ref_done = s.u_d >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end))
     inf = jnp.asarray(jnp.inf, s.t.dtype)
-    # clipping by less than 1e-4 of the torque range is not counted (the predicted
-    # u̇_{k+1} of the torque rows neglects the T²/2·u⃛ term: measured excess ~3e-5)
-    clip_tol = 1e-4 * (lim.tau.hi - lim.tau.lo) if lim.tau is not None else 1e-9
     finite = [jnp.all(jnp.isfinite(x)) for x in (s.u, s.q, s.dq, s.tau_cmd)]
     zero = jnp.zeros_like(s.error_curve)
     return Metrics(
@@ -248,7 +257,7 @@ def _step_metrics(cl: ClosedLoop, s: Signals, u_end, first: Array) -> Metrics:
         viol_qd=_violation(s.dq_d, lim.qd), viol_qdd=_violation(s.ddq_d, lim.qdd),
         viol_qddd=_violation(s.dddq_d, lim.qddd), viol_tau=_violation(s.tau_cmd, lim.tau),
         viol_taud=jnp.where(first, 0.0, _violation(s.dtau_cmd, lim.taud)),
-        clipped=jnp.any(jnp.abs(s.tau - s.tau_cmd) > clip_tol).astype(jnp.int32),
+        clipped=jnp.any(clipped_torque(s.tau, s.tau_cmd, lim.tau, jnp), axis=-1).astype(jnp.int32),
         traversal_time=jnp.where(done, s.t, inf), delay=jnp.where(ref_done, s.t, inf),
         any_empty=jnp.any(s.empty), any_nan=~(finite[0] & finite[1] & finite[2] & finite[3]),
         fault_periods=(s.fault != OK).astype(jnp.int32),

@@ -90,3 +90,29 @@ def test_the_guard_changes_nothing_without_a_fault(runs):
     for name in ("u", "du", "q", "tau_cmd"):
         np.testing.assert_allclose(np.asarray(getattr(sig, name)), np.asarray(getattr(ref, name)), rtol=1e-9,
                                    atol=1e-12, err_msg=name)
+
+
+def test_each_fault_is_reported_with_when_and_what(runs):
+    """``js.checks.diagnose_loop`` on the recorded runs: the rejected periods as one event of
+    the right kind and times, the weak actuator's clipping with its joints, the bias step's
+    empty interval; nothing for the run without faults."""
+    names = js.load_robot("rp").joint_names
+    limits = js.paper.paper_scenario("full")[0].scaler.limits
+    events = {kind: js.checks.diagnose_loop(sig, names, limits=limits) for kind, (sig, _) in runs.items()}
+    assert events["none"] == []
+    for kind in ("lost", "frozen"):
+        (ev,) = events[kind]
+        t = np.asarray(runs[kind][0].t)
+        assert ev.kind == f"measurement {kind}" and ev.n_periods == 50, ev
+        assert (ev.t_first, ev.t_last) == (float(t[START]), float(t[START + 49])), ev
+        assert "braked toward a stop" in str(ev) and "for 50 periods" in str(ev)
+    clips = events["actuator"]
+    assert clips and {ev.kind for ev in clips} == {"torque clipped"}
+    assert all(set(ev.joints) <= set(names) and ev.joints for ev in clips)
+    for kind, (_, record) in runs.items():  # the clipped periods are those the metrics count
+        assert sum(ev.n_periods for ev in events[kind] if ev.kind == "torque clipped") == record["clipped"], kind
+    # the bias step's empty jerk interval (the torque rate cannot be kept, above)
+    assert "jerk interval empty" in {ev.kind for ev in events["bias"]}
+    sig = runs["actuator"][0]
+    with pytest.raises(ValueError, match="signals: expected one unbatched run"):
+        js.checks.diagnose_loop(jax.tree.map(lambda x: x[None], sig))
