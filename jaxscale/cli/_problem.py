@@ -31,6 +31,7 @@ from .._util.memory import fits, parse_bytes, physical_memory, too_large
 TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
 VELOCITY_CURVE = 512
+CURVE_REFINE = 8  # samples per cell of the velocity curve (with_velocity_curve's default)
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
 ROBOT_KEYS = {"model", "joints", "hold", "friction_band"}
 
@@ -47,6 +48,21 @@ def path_bytes(n_waypoints: int, n_joints: int) -> int:
     and scaled: its waypoints, second differences, solve bands and second derivatives, and
     their copies as arguments of the compiled scan (16 arrays of n_waypoints × n_joints)."""
     return 16 * 8 * n_waypoints * max(n_joints, 1)
+
+
+def plan_bytes(n_curve: int, refine: int, n_joints: int) -> int:
+    """An upper estimate of the bytes the path's plan takes while it is built
+    (:func:`~jaxscale.with_velocity_curve`: one feasibility search for each of its
+    (n − 1)·refine + 1 samples, in one program): 600·n² bytes per sample for n joints
+    (XLA's memory analysis of the program, torque and torque-rate rows on: 1.24 kB per
+    sample for the 2-joint RP arm, 22.5 kB for the 7-joint arm; tests/cli/test_cli.py
+    checks the RP one)."""
+    return ((n_curve - 1) * refine + 1) * 600 * max(n_joints, 2) ** 2
+
+
+# preview points of the look-ahead a problem file may ask for: every point is evaluated in
+# every period (the default is 16), so a count in the thousands is a typo, not a plan
+MAX_LOOKAHEAD_POINTS = 1024
 
 
 def check_memory(key: str, what: str, need: int) -> None:
@@ -164,6 +180,9 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
         raise ProblemError(f"path.kind: unknown kind {kind!r}; known: spline, rp_ellipse, thesis2, thesis3")
     n_joints = int(np.asarray(path(jnp.asarray(0.0))).shape[-1])
     # refuse a horizon whose samples cannot fit, before anything is compiled or allocated
+    if not duration / dt < 1e15:  # also an overflow to inf
+        raise ProblemError(f"duration: {duration:g} s at dt {dt:g} s is {duration / dt:.3g} periods; shorten "
+                           "duration or raise dt (the run stops at the path end anyway)")
     n_steps = int(math.ceil(duration / dt))
     try:
         check_memory("duration", f"{duration:g} s at dt {dt:g} s is {n_steps:.3g} periods, whose samples",
@@ -187,6 +206,8 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
         raise
     except ValueError as err:
         raise ProblemError(f"time_law.{err}") from err
+    except OverflowError as err:  # e.g. a distance of 1e308: its profile's times overflow
+        raise ProblemError(f"time_law: its values overflow a float ({err}); give values of a physical size") from err
 
     lims = {}
     limits = dict(_keys("limits", problem.get("limits", {}), {*LIMIT_KEYS, "from_model"}))
@@ -231,16 +252,20 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     elif "tau" in lims or "taud" in lims:
         raise ProblemError("limits.tau/taud: need a robot")
     la = problem.get("lookahead_points", 16)
-    if isinstance(la, bool) or not isinstance(la, int) or la < 0:
-        raise ProblemError(f"lookahead_points: expected an integer >= 0, got {la!r}")
+    if isinstance(la, bool) or not isinstance(la, int) or not 0 <= la <= MAX_LOOKAHEAD_POINTS:
+        raise ProblemError(f"lookahead_points: expected an integer in [0, {MAX_LOOKAHEAD_POINTS}] (every point is "
+                           f"evaluated in every period; the default is 16), got {la!r}")
     vc = problem.get("velocity_curve", VELOCITY_CURVE if la > 0 else 0)
     if isinstance(vc, bool) or not isinstance(vc, int) or vc < 0 or vc == 1:
         raise ProblemError(f"velocity_curve: expected 0 (none) or an integer >= 2 (points), got {vc!r}")
     if vc and not la:
         raise ProblemError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0 or velocity_curve 0")
+    if vc:
+        check_memory("velocity_curve", f"a velocity curve of {vc} points ({(vc - 1) * CURVE_REFINE + 1} samples)",
+                     plan_bytes(vc, CURVE_REFINE, n_joints))
     scaler = _scaler.Scaler(path, _bounds.JointLimits(**lims), dt=dt, robot=robot, lookahead_points=la)
     if vc:
-        scaler = _bounds.with_velocity_curve(scaler, vc)
+        scaler = _bounds.with_velocity_curve(scaler, vc, CURVE_REFINE)
     names = robot.joint_names if robot is not None else tuple(f"joint {k}" for k in range(n_joints))
     warnings = []
     if la == 0:

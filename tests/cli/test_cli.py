@@ -191,6 +191,10 @@ def test_limits_from_the_model_need_a_robot():
     ("[1, 2]", "problem: expected an object"),
     ('{"path": ', "cannot read it"),
     (json.dumps({**GOOD, "duration": 1e9, "dt": 1e-6}), "duration: 1e+09 s at dt 1e-06 s is 1e+15 periods"),
+    (json.dumps({**GOOD, "duration": 1e308, "dt": 1e-3}), "duration: 1e+308 s at dt 0.001 s is inf periods"),
+    (json.dumps({**GOOD, "duration": 1e6}), "duration: 1e+06 s at dt 0.001 s is 1e+09 periods, whose samples would"),
+    (json.dumps({**GOOD, "time_law": {"kind": "double_s", "distance": 1e308, "v_max": 1, "a_max": 5, "j_max": 50}}),
+     "time_law: its values overflow"),
     (json.dumps({**GOOD, "dt": "0.001"}), "dt: expected a number"),
     (json.dumps({**GOOD, "path": []}), "path: expected an object"),
     (json.dumps({**GOOD, "path": {"kind": "spline", "waypoints": "many"}}), "path.waypoints"),
@@ -200,6 +204,8 @@ def test_limits_from_the_model_need_a_robot():
     (json.dumps({**GOOD, "time_law": {"kind": 3}}), "time_law.kind"),
     (json.dumps({**GOOD, "time_law": {"kind": "double_s", "distance": "far"}}), "time_law.distance"),
     (json.dumps({**GOOD, "lookahead_points": "16"}), "lookahead_points"),
+    (json.dumps({**GOOD, "lookahead_points": 100000}), "lookahead_points: expected an integer in [0, 1024]"),
+    (json.dumps({**GOOD, "velocity_curve": 10**9}), "velocity_curve: a velocity curve of 1000000000 points"),
     (json.dumps({**GOOD, "robot": 5}), "robot: expected a built-in name or a file"),
     (json.dumps({**GOOD, "robot": {"model": "rp", "hold": [1]}}), "robot.hold: expected an object"),
     (json.dumps({**GOOD, "robot": {"model": "rp", "joints": ["theta1"], "hold": {"d2": "x"}}}), "robot.hold.d2"),
@@ -272,3 +278,56 @@ def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert _problem.save_npz(str(tmp_path / "out"), {"t": np.zeros(3)}) == str(tmp_path / "out.npz")
     assert [p.name for p in tmp_path.iterdir()] == ["out.npz"]
+
+
+FULL = {  # every key a problem file can have, valid, without the look-ahead (quick to build)
+    "robot": {"model": "rp", "joints": ["theta1", "d2"], "hold": {}, "friction_band": 0.3},
+    "dynamics": "rnea",
+    "path": {"kind": "spline", "waypoints": [[0.1, 0.4], [0.3, 0.5], [0.6, 0.6]]},
+    "time_law": {"kind": "double_s", "distance": 1, "v_max": 1, "a_max": 5, "j_max": 50},
+    "limits": {"qd": [[-1, -1], [1, 1]], "qdd": [[-4, -4], [4, 4]], "qddd": [[-40, -40], [40, 40]],
+               "tau": [[-20, -20], [20, 20]], "taud": [[-500, -500], [500, 500]], "from_model": False},
+    "dt": 0.001, "duration": 4.0, "lookahead_points": 0, "velocity_curve": 0,
+}
+WRONG = [None, True, "x", [1], [[1]], {"a": 1}, float("nan"), -1, 0, 1e308]
+
+
+def _key_paths(d, prefix=()):
+    for k, v in d.items():
+        yield (*prefix, k)
+        if isinstance(v, dict):
+            yield from _key_paths(v, (*prefix, k))
+
+
+@pytest.mark.parametrize("key", [".".join(k) for k in _key_paths(FULL)])
+def test_a_wrong_value_in_any_field_is_a_problem_error_naming_it(key):
+    """Each key of a full problem file given each of ten wrong values (types, NaN, signs, a
+    float's largest): either still a valid problem, or a ProblemError whose message starts
+    with the key or its parent object — never another exception."""
+    _problem.build(FULL)  # the file itself is valid
+    *parents, last = key.split(".")
+    for bad in WRONG:
+        problem = json.loads(json.dumps(FULL))
+        d = problem
+        for k in parents:
+            d = d[k]
+        d[last] = bad
+        try:
+            _problem.build(problem)
+        except _problem.ProblemError as err:
+            assert str(err).startswith((key, parents[0] if parents else key)), (key, bad, str(err))
+
+
+@pytest.mark.slow  # compiling the plan's program alone: ~1 min on 2 cores
+def test_the_plan_estimate_bounds_what_xla_allocates():
+    """``plan_bytes`` against XLA's memory analysis of the plan's program (arguments,
+    outputs and temporaries) for the RP arm with its torque and torque-rate rows."""
+    from jaxscale.bounds import _curve
+
+    built = _problem.build({**GOOD, "robot": "rp", "lookahead_points": 16, "velocity_curve": 0,
+                            "limits": {**GOOD["limits"], "tau": [[-20, -20], [20, 20]],
+                                       "taud": [[-500, -500], [500, 500]]}})
+    n, refine = 16, _problem.CURVE_REFINE
+    m = _curve._plan.lower(built.scaler, n, refine).compile().memory_analysis()
+    used = m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes
+    assert 0 < used <= _problem.plan_bytes(n, refine, 2), (used, _problem.plan_bytes(n, refine, 2))
