@@ -6,7 +6,10 @@ the request is allocated by the check itself."""
 
 from __future__ import annotations
 
+import json
 import os
+import pathlib
+from typing import Any
 
 
 def physical_memory() -> int | None:
@@ -59,3 +62,21 @@ def compiled_bytes(compiled) -> int | None:
     if m is None:
         return None
     return int(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes - m.alias_size_in_bytes)
+
+
+def read_json(path, key: str) -> Any:
+    """The parsed JSON file ``path``, its parse estimated first (:func:`parse_bytes`); raises
+    ``ValueError``: ``"{key}: reading a JSON file of … would need …"`` where it cannot fit,
+    ``"cannot read it: …"`` where it cannot be read, is not UTF-8 or JSON, or is nested too
+    deeply."""
+    path = pathlib.Path(path)
+    try:
+        size = path.stat().st_size
+        need, have = parse_bytes(size), physical_memory()
+        if not fits(need, have):
+            raise ValueError(too_large(key, f"reading a JSON file of {size / 1e6:.3g} MB", need, have))
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"cannot read it: {err}") from err
+    except RecursionError as err:
+        raise ValueError("cannot read it: its JSON is nested too deeply") from err

@@ -10,6 +10,8 @@ from jax.experimental import checkify
 
 from ..bounds import Kind
 from ..closedloop import Metrics
+from ..closedloop._faults import FROZEN, LOST
+from ..closedloop._simulate import clipped_torque
 
 LEVELS = ("velocity", "acceleration", "jerk")
 _SYMBOL = (("R⁻", "R⁺"), ("S⁻", "S⁺"), ("U⁻", "U⁺"))
@@ -184,9 +186,6 @@ def diagnose_loop(signals, joint_names=None, *, limits=None) -> list[LoopEvent]:
       the events, by time; an empty list: every measurement accepted, no torque clipped, no
       empty interval.
     """
-    from ..closedloop._faults import FROZEN, LOST
-    from ..closedloop._simulate import clipped_torque
-
     t = np.asarray(signals.t)
     fault = np.asarray(signals.fault)
     if t.ndim != 1:

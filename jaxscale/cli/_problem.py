@@ -17,7 +17,6 @@ Format (docs/guide/problem_format.md)::
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import pathlib
@@ -26,7 +25,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._util.memory import fits, parse_bytes, physical_memory, too_large
+from .._util import memory as _memory
 
 TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
@@ -65,12 +64,13 @@ def plan_bytes(n_curve: int, refine: int, n_joints: int) -> int:
 MAX_LOOKAHEAD_POINTS = 1024
 
 
-def check_memory(key: str, what: str, need: int) -> None:
+def check_memory(key: str, what: str, need: int, hint: str = "") -> None:
     """Raise :class:`ProblemError` naming ``key`` where ``need`` bytes exceed half of this
-    machine's memory (:func:`physical_memory`); nothing is allocated."""
-    have = physical_memory()
-    if not fits(need, have):
-        raise ProblemError(too_large(key, what, need, have))
+    machine's memory (:func:`jaxscale._util.memory.physical_memory`), with ``hint`` (what to
+    change) appended; nothing is allocated."""
+    have = _memory.physical_memory()
+    if not _memory.fits(need, have):
+        raise ProblemError(_memory.too_large(key, what, need, have) + (f"; {hint}" if hint else ""))
 
 
 class ProblemError(ValueError):
@@ -180,15 +180,12 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
         raise ProblemError(f"path.kind: unknown kind {kind!r}; known: spline, rp_ellipse, thesis2, thesis3")
     n_joints = int(np.asarray(path(jnp.asarray(0.0))).shape[-1])
     # refuse a horizon whose samples cannot fit, before anything is compiled or allocated
+    hint = "shorten duration or raise dt (the run stops at the path end anyway)"
     if not duration / dt < 1e15:  # also an overflow to inf
-        raise ProblemError(f"duration: {duration:g} s at dt {dt:g} s is {duration / dt:.3g} periods; shorten "
-                           "duration or raise dt (the run stops at the path end anyway)")
+        raise ProblemError(f"duration: {duration:g} s at dt {dt:g} s is {duration / dt:.3g} periods; {hint}")
     n_steps = int(math.ceil(duration / dt))
-    try:
-        check_memory("duration", f"{duration:g} s at dt {dt:g} s is {n_steps:.3g} periods, whose samples",
-                     n_steps * bytes_per_period(n_joints))
-    except ProblemError as err:
-        raise ProblemError(f"{err}; shorten duration or raise dt (the run stops at the path end anyway)") from None
+    check_memory("duration", f"{duration:g} s at dt {dt:g} s is {n_steps:.3g} periods, whose samples",
+                 n_steps * bytes_per_period(n_joints), hint)
 
     tl = problem["time_law"]
     kind = _keys("time_law", tl, {"kind", "speed", "distance", "v_max", "a_max", "j_max"}).get("kind")
@@ -279,24 +276,28 @@ def save_npz(out: str, data: dict) -> str:
     """Write ``data`` as ``out`` (``.npz`` appended where missing, as ``np.savez`` does) through
     a temporary file beside it, renamed into place once complete: an interrupted or failed
     write leaves no partial result. Returns the file written."""
-    final = out if str(out).endswith(".npz") else f"{out}.npz"
+    final = npz_name(out)
     tmp = f"{final}.partial"
     try:
         with open(tmp, "wb") as fh:
             np.savez(fh, **data)
         os.replace(tmp, final)
-    except BaseException as err:
+    except OSError as err:
+        raise ProblemError(f"output: cannot write {final}: {err.strerror or err}") from err
+    finally:  # gone once renamed; else the partial write
         pathlib.Path(tmp).unlink(missing_ok=True)
-        if isinstance(err, OSError):
-            raise ProblemError(f"output: cannot write {final}: {err.strerror or err}") from err
-        raise
     return final
+
+
+def npz_name(out: str) -> str:
+    """The file ``np.savez`` writes for ``out``: ``.npz`` appended where missing."""
+    return str(out) if str(out).endswith(".npz") else f"{out}.npz"
 
 
 def check_output(out: str) -> None:
     """Raise :class:`ProblemError` where ``out`` cannot be written (its folder missing, or a
     folder itself), before the run rather than after it."""
-    final = pathlib.Path(out if str(out).endswith(".npz") else f"{out}.npz")
+    final = pathlib.Path(npz_name(out))
     folder = final.parent
     if final.is_dir():
         raise ProblemError(f"output: {final} is a folder")
@@ -324,16 +325,9 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
 
     say = progress or (lambda msg: None)
     try:
-        size = pathlib.Path(src).stat().st_size
-    except OSError as err:
-        raise ProblemError(f"cannot read it: {err}") from err
-    check_memory("problem", f"reading a JSON file of {size / 1e6:.3g} MB", parse_bytes(size))
-    try:
-        problem = json.loads(pathlib.Path(src).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ProblemError(f"cannot read it: {err}") from err
-    except RecursionError as err:
-        raise ProblemError("cannot read it: its JSON is nested too deeply") from err
+        problem = _memory.read_json(src, "problem")
+    except ValueError as err:
+        raise ProblemError(str(err)) from err
     say(f"loading {src}")
     built = build(problem, pathlib.Path(src).parent)
     check_output(out)

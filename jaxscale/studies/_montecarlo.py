@@ -11,7 +11,6 @@ metrics. :func:`write_study` saves them (npz + Markdown summary + histograms).
 from __future__ import annotations
 
 import dataclasses
-import json
 import pathlib
 import sys
 import time
@@ -22,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._util.memory import compiled_bytes, device_memory, fits, parse_bytes, physical_memory, too_large
+from .._util.memory import compiled_bytes, device_memory, fits, physical_memory, read_json, too_large
 from .._util.progress import bar
 from ..bounds import Limit
 from ..closedloop import ClosedLoop, Metrics, Sensor, simulate
@@ -275,17 +274,11 @@ def load_study(path: str | pathlib.Path) -> Study:
     """A :class:`Study` from a JSON file of its fields; raises ``ValueError`` naming the file's
     key for an unknown key or a value of the wrong type, and for a file that cannot be read,
     is nested too deeply, or is too large to parse on this machine."""
-    path = pathlib.Path(path)
     try:
-        size = path.stat().st_size
-        if not fits(parse_bytes(size), physical_memory()):
-            raise ValueError(too_large("study", f"reading a JSON file of {size / 1e6:.3g} MB", parse_bytes(size),
-                                       physical_memory()))
-        spec = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(f"study: cannot read it: {err}") from err
-    except RecursionError as err:
-        raise ValueError("study: cannot read it: its JSON is nested too deeply") from err
+        spec = read_json(path, "study")
+    except ValueError as err:
+        msg = str(err)
+        raise ValueError(msg if msg.startswith("study:") else f"study: {msg}") from err
     if not isinstance(spec, dict):
         raise ValueError(f"study: expected an object of the study's fields, got {type(spec).__name__}")
     fields = {f.name for f in dataclasses.fields(Study)}

@@ -9,6 +9,7 @@ import pytest
 
 import jaxscale as js
 from jaxscale import cli
+from jaxscale._util import memory
 from jaxscale.cli import _problem
 
 GOOD = {
@@ -239,14 +240,14 @@ def test_memory_estimates_refuse_before_anything_is_allocated(tmp_path, capsys, 
     out = tmp_path / "out.npz"
     path = tmp_path / "problem.json"
     path.write_text(text)
-    monkeypatch.setattr(_problem, "physical_memory", lambda: 2_000_000)
+    monkeypatch.setattr(memory, "physical_memory", lambda: 2_000_000)
     assert cli.main(["scale", str(path), "-o", str(out), "-q"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "problem: reading a JSON file of" in err, err
     assert "more than half of this machine's 0.002 GB" in err and not out.exists()
     # parsed, the 3000 waypoints' arrays (0.77 MB) do not fit half of 1 MB: refused before the
     # horizon's check (which would also refuse) and before the spline is built
-    monkeypatch.setattr(_problem, "physical_memory", lambda: 1_000_000)
+    monkeypatch.setattr(memory, "physical_memory", lambda: 1_000_000)
     with pytest.raises(_problem.ProblemError, match=r"^path.waypoints: a spline of 3000 waypoints x 2 joints"):
         _problem.build(many)
     monkeypatch.undo()
