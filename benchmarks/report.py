@@ -292,8 +292,9 @@ def section_soak(res: dict) -> list[str]:
     return per_file(
         res, "soak", "## Soak {#soak}",
         "`js.compile_step` called from Python period after period on the RP ellipse driven lap after lap "
-        "(`benchmarks/soak.py`; the look-ahead without the path's plan, so a step costs more than in the "
-        "latency table), the reference at a speed the limits allow, so that u follows u_d once caught "
+        "(`benchmarks/soak.py`; the look-ahead without the path's plan, and XLA_FLAGS as each table's line "
+        "below says, so its latency is not the latency table's), the reference at a speed the limits allow, "
+        "so that u follows u_d once caught "
         "up: |u − u_d| in the first and the last window of 10 000 periods (its growth is drift), the worst use "
         "of any limit by the step's own samples, non-finite samples, empty intervals, the process's resident "
         "memory after the first window and at the end, and the call latency in the first and the last window.",

@@ -6,7 +6,8 @@
 The RP robot on the paper's ellipse driven lap after lap (a path of as many laps as the run
 needs, u ∈ [0, 2π·laps]) with the paper's five limits and look-ahead (without the path's
 plan: a 512-point velocity curve over a hundred laps would be a few points per lap, so the
-look-ahead evaluates its preview points itself, and a step costs more than with a plan), the reference
+look-ahead evaluates its preview points itself; a step is therefore not the latency
+table's), the reference
 u_d = v·t at a speed the limits allow everywhere, so that u follows u_d exactly once it has
 caught up and any growth of u − u_d is drift. Each period the step is called from Python
 with the state it returned, as a 1 kHz loop would. Reported per dtype: |u − u_d| in the first
@@ -24,7 +25,10 @@ import sys
 import time
 import warnings
 
-import jax
+from jaxscale._util.env import set_default_xla_flags
+
+set_default_xla_flags()  # as the command line and the other benchmarks (the manifest records it)
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
