@@ -3,7 +3,8 @@ limits, look-ahead 16, the 512-point velocity curve) with parts of the step remo
 
     python benchmarks/batch_ablation.py [--batch 128] [--steps 200] [--repeats 5]
 
-Each variant's scalers (velocity curves included) are built once, outside the timing; the
+Each variant's scalers and their first states (the paths' plans included) are built once,
+outside the timing; the
 vmapped ``scale`` of ``--steps`` periods from rest is compiled ahead of time, then the
 variants are timed in turn, ``--repeats`` rounds (the VM's load drifts: side by side is what
 compares). µs per path-step = median run time / (batch × steps). Variants:
@@ -54,9 +55,13 @@ def scalers(paths, prob, variant: str):
 
     def make(p):
         sc = tc.make_scaler(p, prob, "all", 0.1)
+        la = sc.estimator.lookahead
         if variant in ("no-curve", "no-lookahead"):
-            sc = dataclasses.replace(sc, velocity_curve=None, curve_refine=1)  # its construction is then dead code
-        return dataclasses.replace(sc, lookahead_points=0) if variant == "no-lookahead" else sc
+            la = dataclasses.replace(la, curve_points=0)
+        if variant == "no-lookahead":
+            la = dataclasses.replace(la, points=0)
+        sc = js.scaler.with_estimator(sc, lookahead=la)
+        return sc, js.scaler_init(sc)
 
     return jax.block_until_ready(jax.jit(jax.vmap(make))(paths))
 
@@ -76,7 +81,8 @@ def main() -> None:
         scs[v] = scalers(paths, prob, v)
         t0 = time.perf_counter()
         with cuts(v):
-            fns[v] = jax.jit(jax.vmap(lambda s: js.scale(s, law, a.steps).traversal_time)).lower(scs[v]).compile()
+            fns[v] = jax.jit(jax.vmap(lambda s: js.scale(*s[:1], law, a.steps, state=s[1]).traversal_time)).lower(
+                scs[v]).compile()
         print(f"{v}: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
     times: dict = {v: [] for v in a.variants}
     for _ in range(a.repeats):

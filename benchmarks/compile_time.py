@@ -31,9 +31,7 @@ import jaxscale as js  # noqa: E402
 
 
 def measure(name: str, lookahead: int, dtype: str, dynamics: str, curve: int = 0) -> tuple[float, float, int]:
-    scaler = problem(name, lookahead, dynamics)
-    if lookahead > 0 and curve:
-        scaler = js.with_velocity_curve(scaler, curve)
+    scaler = problem(name, lookahead, dynamics, curve=curve if lookahead > 0 else 0)
     if dtype == "float32":
         scaler = jax.tree.map(
             lambda x: jnp.asarray(x, jnp.float32) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, scaler)

@@ -86,7 +86,8 @@ def curve_rate(prob: dict, batch: int, repeats: int) -> float:
     """paths/s of building the batch's scalers alone (their velocity curves: 511 cells × 8
     feasibility bounds a path, independent of T): the most paths/s as T grows."""
     paths = tc.rp_batch(batch)  # the batch of toppra_compare.throughput
-    fn = jax.jit(jax.vmap(lambda p: tc.make_scaler(p, prob, "all", 0.1).velocity_curve)).lower(paths).compile()
+    fn = jax.jit(jax.vmap(lambda p: js.bounds.build_plan(tc.make_scaler(p, prob, "all", 0.1)).curve))
+    fn = fn.lower(paths).compile()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()

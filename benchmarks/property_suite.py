@@ -46,7 +46,7 @@ def main() -> None:
     ap.add_argument("--robots", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--json", default=None)
     ap.add_argument("--curve", type=int, default=CURVE,
-                    help="points of the scalers' velocity curve (js.with_velocity_curve); 0: none")
+                    help="points of the scalers' plan (js.Lookahead.curve_points); 0: none")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
     ap.add_argument("--first-chunk", type=int, default=0,
                     help="skip the seed's first K chunks (drawn and dropped): continue a run cut short")

@@ -65,7 +65,9 @@ def soak(periods: int, dtype: str, speed: float, lookahead: int, window: int, lo
 
     path = js.Path(_ellipse_fn, {"a": 0.4, "b": 0.8}, 2 * math.pi * laps)
     lim = js.paper.rp_limits()
-    scaler = cast(js.Scaler(path, lim, dt=dt, robot=js.load_robot("rp"), lookahead_points=lookahead))
+    scaler = cast(js.Scaler(path,
+                            js.BoundsEstimator(lim, robot=js.load_robot("rp"),
+                                               lookahead=js.Lookahead(lookahead)), dt=dt))
     state = js.scaler_init(scaler, f(0.0))
     t0 = time.perf_counter()
     step = js.compile_step(scaler, state)

@@ -100,16 +100,15 @@ def compiled_kernels(fn, *args) -> tuple[int, int]:
 
 
 def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, int]]]:
-    sc = problem(name, lookahead)
-    if lookahead and curve:
-        sc = js.with_velocity_curve(sc, curve)
+    sc = problem(name, lookahead, curve=curve if lookahead else 0)
     u, du, ddu, watch = jnp.asarray(0.3), jnp.asarray(0.5), jnp.asarray(0.2), jnp.asarray(jnp.inf)
     state = js.scaler_init(sc)
+    plan = state.lookahead.plan
     ref = js.reference_at(js.constant_speed(2.0), 0.0, sc.path.u_end)
     out = [("step", compiled_kernels(lambda s, r: js.scaler_step(sc, s, r), state, ref))]
-    pt = _point.point(sc, u, du, ddu, None, watch)
+    pt = _point.point(sc, u, du, ddu, None, watch, plan)
     out.append(("point (path derivatives, speed terms at u_k, u_k+1)",
-                compiled_kernels(lambda u, du, ddu: _point.point(sc, u, du, ddu, None, watch), u, du, ddu)))
+                compiled_kernels(lambda u, du, ddu: _point.point(sc, u, du, ddu, None, watch, plan), u, du, ddu)))
     out.append(("rows", compiled_kernels(lambda pt: rows_stage(sc, pt), pt)))
     rep = rows_stage(sc, pt)
     out.append(("jerk authority", compiled_kernels(lambda pt, rep: _authority.jerk_authority(sc, pt, rep), pt, rep)))
@@ -129,7 +128,7 @@ def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, 
         v, s_lo, acc = _lookahead.cap_search(sc, s, rep4.bounds, ramp, pv)
         out.append(("  anticipation", compiled_kernels(
             lambda pv: _lookahead.anticipation(sc, pt, s, rep4, ramp, pv, s_lo, acc), pv)))
-    est = js.estimate_bounds(sc, u, du, ddu, None, watch)
+    est = js.estimate_bounds(sc, u, du, ddu, None, state.lookahead._replace(watch=watch))
     fs = filter_init(u, du, ddu)
     out.append(("filter", compiled_kernels(lambda fs, r, b: filter_step(fs, r, b, sc.dt), fs, ref, est.report.bounds)))
     return out

@@ -54,13 +54,23 @@ from jaxscale.scaler import CompiledStep  # noqa: E402
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
 
 
-def problem(name: str, lookahead: int, dynamics: str = "rnea") -> js.Scaler:
+def problem(name: str, lookahead: int, dynamics: str = "rnea", curve: int = 0) -> js.Scaler:
+    """The benchmark's scaler: ``name`` ("rp": the paper's ellipse; "panda7": a 5-waypoint
+    spline) with all five limits, ``lookahead`` preview points and a plan of ``curve``
+    points (0: none)."""
     robot = js.load_robot(name, dynamics=dynamics)
+    la = js.Lookahead(lookahead, curve_points=curve)
     if name == "rp":
-        return js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
+        return js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(js.paper.rp_limits(), robot=robot, lookahead=la),
+                         dt=1e-3)
     rng = np.random.default_rng(0)
     path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
-    return js.Scaler(path, js.paper.panda_limits(), dt=1e-3, robot=robot, lookahead_points=lookahead)
+    return js.Scaler(path, js.BoundsEstimator(js.paper.panda_limits(), robot=robot, lookahead=la), dt=1e-3)
+    rng = np.random.default_rng(0)
+    path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
+    return js.Scaler(path,
+                     js.BoundsEstimator(js.paper.panda_limits(), robot=robot,
+                                        lookahead=js.Lookahead(lookahead)), dt=1e-3)
 
 
 RAW: dict[str, list[float]] = {}  # variant label → latencies in µs (for --json / --plot)
@@ -195,7 +205,7 @@ def main() -> None:
     ap.add_argument("--lookaheads", type=int, nargs="*", default=[0, 16])
     ap.add_argument("--dynamics", nargs="*", default=["rnea"], help="inverse-dynamics paths to compare")
     ap.add_argument("--curve", type=int, default=0,
-                    help="points of the velocity curve (js.with_velocity_curve) where the look-ahead is on; 0: none")
+                    help="points of the path's plan (js.Lookahead.curve_points) where the look-ahead is on; 0: none")
     ap.add_argument("--variants", nargs="*", default=["jit", "aot", "compile_step", "compile_step-noloop"],
                     choices=["jit", "aot", "compile_step", "compile_step-noloop"])
     ap.add_argument("--sync", action="store_true", help="jax_cpu_enable_async_dispatch off")
@@ -224,10 +234,8 @@ def main() -> None:
     for name in a.robots:
         for dyn in a.dynamics:
             for la in a.lookaheads:
-                sc = problem(name, la, dyn)
-                if la > 0 and a.curve:
-                    sc = js.with_velocity_curve(sc, a.curve)
-                dyn = sc.robot.dynamics  # the form "rnea" took (rnea_form)
+                sc = problem(name, la, dyn, curve=a.curve if la > 0 else 0)
+                dyn = sc.estimator.robot.dynamics  # the form "rnea" took (rnea_form)
                 for variant in a.variants:
                     res = fns[variant](sc, a.steps)
                     record(name, dyn, la, variant, *res)
@@ -236,7 +244,7 @@ def main() -> None:
                     RAW[f"{name}/{dyn}/la{la}/{variant}"] = np.round(stats.last, 2).tolist()
                 if a.k > 0:
                     record(name, dyn, la, f"{a.k} per call (per step)", time_k(sc, a.steps, a.k), None)
-        r = time_ruckig(sc.path(0.0).shape[0], a.steps, sc.limits)
+        r = time_ruckig(sc.path(0.0).shape[0], a.steps, sc.estimator.limits)
         if r is not None:
             n = sc.path(0.0).shape[0]
             record(name, "—", None, f"Ruckig {n} DOF update", *r)

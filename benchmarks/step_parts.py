@@ -63,9 +63,11 @@ def main() -> None:
                 path = js.spline_path(HOME + np.random.default_rng(0).uniform(-0.5, 0.5, (5, 7)))
                 lim, u = js.paper.panda_limits(), jnp.asarray(0.3)
             du, ddu = jnp.asarray(1.0), jnp.asarray(0.3)
-            sc0 = js.Scaler(path, lim, dt=1e-3, robot=robot, lookahead_points=0)
-            sc16 = js.Scaler(path, lim, dt=1e-3, robot=robot, lookahead_points=16)
-            sc16c = js.with_velocity_curve(sc16, 512)
+            sc0 = js.Scaler(path, js.BoundsEstimator(lim, robot=robot, lookahead=js.Lookahead(0)), dt=1e-3)
+            sc16 = js.Scaler(path, js.BoundsEstimator(lim, robot=robot, lookahead=js.Lookahead(16)), dt=1e-3)
+            sc16c = js.Scaler(path, js.BoundsEstimator(lim, robot=robot, lookahead=js.Lookahead(16, curve_points=512)),
+                              dt=1e-3)
+            la16c = js.scaler_init(sc16c).lookahead
             deriv = lambda u: js.path_derivatives(path, u)  # noqa: E731
             bounds = js.estimate_bounds(sc0, u, du, ddu)[0].bounds
             fs = _filter.filter_init(u, du, ddu)
@@ -85,7 +87,7 @@ def main() -> None:
                 "bounds estimator, look-ahead 16": (lambda u, du, ddu: js.estimate_bounds(sc16, u, du, ddu)[0],
                                                     (u, du, ddu)),
                 "bounds estimator, look-ahead 16 + velocity curve 512": (
-                    lambda u, du, ddu: js.estimate_bounds(sc16c, u, du, ddu)[0], (u, du, ddu)),
+                    lambda u, du, ddu: js.estimate_bounds(sc16c, u, du, ddu, None, la16c)[0], (u, du, ddu)),
                 "filter step": (lambda fs, r, b: _filter.filter_step(fs, r, b, 1e-3), (fs, ref, bounds)),
             }
             for label, (fn, args) in parts.items():

@@ -18,6 +18,7 @@ default; see jaxscale/_loops.py) to compare the two on one device.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -48,7 +49,9 @@ def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Sca
         paths = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (batch, 5, 7)))
         lim, robot = js.paper.panda_limits(), js.load_robot("panda7", dynamics=dynamics)
     c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype) if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating) else x, t)  # noqa: E731,E501
-    return js.Scaler(c(paths), c(lim), dt=jnp.asarray(1e-3, dtype), robot=c(robot), lookahead_points=16)
+    return js.Scaler(c(paths),
+                     js.BoundsEstimator(c(lim), robot=c(robot),
+                                        lookahead=js.Lookahead(16)), dt=jnp.asarray(1e-3, dtype))
 
 
 def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea",
@@ -61,7 +64,8 @@ def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: st
 
     def scale(sc, *args):  # a function of its own: no trace shared across --loops
         # the plan is built per path inside the batch and counted in the time
-        return js.scale(js.with_velocity_curve(sc, curve) if curve else sc, *args)
+        la = dataclasses.replace(sc.estimator.lookahead, curve_points=curve)
+        return js.scale(js.scaler.with_estimator(sc, lookahead=la), *args)
 
     def go():
         return jax.block_until_ready(js.studies.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))(

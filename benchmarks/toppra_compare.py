@@ -81,7 +81,7 @@ def main() -> None:
     ap.add_argument("--margin", type=float, default=0.1)
     ap.add_argument("--problems", nargs="*", default=["rp", "panda7"])
     ap.add_argument("--skip-quality", action="store_true")
-    ap.add_argument("--safety", type=float, default=1.0, help="Scaler.lookahead_safety")
+    ap.add_argument("--safety", type=float, default=1.0, help="js.Lookahead.safety")
     ap.add_argument("--curve", type=int, default=CURVE, help="points of the velocity curve; 0: none")
     ap.add_argument("--json", help="write the quality and throughput rows here, with a manifest")
     a = ap.parse_args()

@@ -25,7 +25,7 @@ limits = js.JointLimits(
     qdd=js.limit([-8.0, -8.0], [10.0, 10.0]),
     qddd=js.limit([-110.0, -110.0], [180.0, 180.0]),
 )
-scaler = js.Scaler(js.paper.rp_ellipse(), limits, dt=1e-3, lookahead_points=16)
+scaler = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(limits, lookahead=js.Lookahead(16)), dt=1e-3)
 traj = jax.jit(js.scale, static_argnums=2)(scaler, js.paper.paper_time_law(), 7000)
 s = traj.samples
 print(f"traversal time {float(traj.traversal_time):.3f} s (u_d reaches 2π at 4.522 s)")

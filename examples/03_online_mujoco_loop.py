@@ -42,7 +42,8 @@ def operator_speed(t: float) -> float:
 def main(view: bool = False, duration: float = 4.0, plot: str | None = None) -> dict:
     limits = js.paper.rp_limits()
     robot = js.load_robot("rp")
-    scaler = js.Scaler(js.paper.rp_ellipse(), limits, dt=1e-3, robot=robot, lookahead_points=16)
+    scaler = js.Scaler(js.paper.rp_ellipse(),
+                       js.BoundsEstimator(limits, robot=robot, lookahead=js.Lookahead(16)), dt=1e-3)
     t0 = time.perf_counter()
     step = js.compile_step(scaler)
     print(f"compiled the step in {time.perf_counter() - t0:.1f} s")

@@ -27,7 +27,6 @@ for the arm also the scaler's own τ and τ̇ at the samples.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import jax
 
@@ -54,12 +53,13 @@ def fd_excess(q: np.ndarray, n: int, lim: js.JointLimits) -> dict[str, float]:
 
 def variants(path: js.Path, limits: js.JointLimits, robot=None) -> dict[str, tuple[js.Scaler, bool]]:
     """name → (scaler, adapt ψ?)."""
-    base = js.Scaler(path, limits, dt=DT, robot=robot)
-    off = dataclasses.replace(base, feasibility_margin=-1.0, jerk_margin=-1.0)
-    ahead = dataclasses.replace(base, lookahead_points=16)
+    base = js.Scaler(path, js.BoundsEstimator(limits, robot=robot), dt=DT)
+    off = js.scaler.with_estimator(base, feasibility_margin=-1.0, jerk_margin=-1.0)
+    ahead = js.scaler.with_estimator(base, lookahead=js.Lookahead(16))
     # the thesis' thresholds keep ~4 % of the jerk free (Ũ = 20 of Ū = 500): jerk margin 0.05,
     # with the look-ahead's full braking capability and κ = 0.02
-    thesis = dataclasses.replace(ahead, jerk_margin=0.05, feasibility_margin=0.02, lookahead_safety=1.0)
+    thesis = js.scaler.with_estimator(ahead, jerk_margin=0.05, feasibility_margin=0.02,
+                                      lookahead=js.Lookahead(16, safety=1.0))
     return {"none": (off, False), "psi": (off, True), "local": (base, False), "local+lookahead": (ahead, False),
             "psi+local+lookahead": (ahead, True), "local+lookahead, thesis thresholds": (thesis, False)}
 
@@ -85,7 +85,7 @@ def run(path_name: str, speed: float, cycles: int, n_steps: int, jerk_threshold:
             hist = js.studies.adapt_psi(sc, law, n_steps, cycles=cycles, jerk_threshold=jerk_threshold,
                                 acc_threshold=acc_threshold, log=log)
             psi = hist.converged if hist.converged > 0 else hist.psi[-1]
-        sc = dataclasses.replace(sc, psi=psi)
+        sc = js.scaler.with_estimator(sc, psi=psi)
         tr = jax.jit(js.scale, static_argnums=2)(sc, law, n_steps)
         s = jax.tree.map(np.asarray, tr.samples)
         n = int(np.argmax(s.done)) if s.done.any() else n_steps - 1

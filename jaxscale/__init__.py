@@ -18,16 +18,17 @@ from . import bounds, checks, closedloop, dynamics, filter, paper, path, scaler,
 from .bounds import (
     Binding,
     Bounds,
+    BoundsEstimator,
     BoundsReport,
     JointLimits,
     Kind,
     Limit,
+    Lookahead,
     PathLimits,
     ToolLimits,
     estimate_bounds,
     limit,
     model_limits,
-    with_velocity_curve,
 )
 from .checks import Event, check_metrics, check_scaler, check_time_law, check_trajectory, diagnose
 from .closedloop import ClosedLoop, Controller, Metrics, Plant, Sensor, Signals, simulate
@@ -113,16 +114,17 @@ __all__ = [
     # bounds estimator
     "Binding",
     "Bounds",
+    "BoundsEstimator",
     "BoundsReport",
     "JointLimits",
     "Kind",
     "Limit",
+    "Lookahead",
     "PathLimits",
     "ToolLimits",
     "estimate_bounds",
     "limit",
     "model_limits",
-    "with_velocity_curve",
     # filter
     "FilterState",
     "filter_init",

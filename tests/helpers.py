@@ -1,5 +1,6 @@
 """Shared, compiled-once helpers for the tests."""
 
+import dataclasses
 import functools
 import importlib
 import os
@@ -78,3 +79,10 @@ def check_limits_by_finite_differences(samples, limits, dt, n, rtol):
         worst[order] = float(np.max(np.maximum(fd - hi, lo - fd) / span))
         assert worst[order] <= rtol, (order, worst[order])
     return worst
+
+
+def planning(scaler, n: int, refine: int = 8):
+    """``scaler`` whose look-ahead reads a plan of ``n`` points, ``refine`` samples per cell
+    (:func:`js.scaler_init` builds it)."""
+    la = dataclasses.replace(scaler.estimator.lookahead, curve_points=n, refine=refine)
+    return js.scaler.with_estimator(scaler, lookahead=la)

@@ -6,15 +6,17 @@ the bounds are the intersection of each level's rows, with the binding row repor
 each): the path's own limits (``_path_limits``), the joints' velocity, acceleration and jerk
 (``_joint``), the tool frame (``_tool``), torque (``_torque``) and torque rate
 (``_torque_rate``), and the opt-in joint power (``_joint_power``); :func:`sources` lists a
-configuration's. The estimator
-(:func:`estimate_bounds`, ``_estimator``) is a chain of stages: the rows at the current and
-the predicted state (``_predictive``), then jerk authority (``_authority``), the feasibility
-bound (``_feasibility``) and the velocity look-ahead (``_lookahead``, with ``_braking`` and
-the velocity curve of ``_curve``); ``_at_speed`` holds the rows at a speed v in closed form
-that the last three read.
+configuration's. The estimator's configuration is :class:`BoundsEstimator` with its
+:class:`Lookahead` (``_config``); :func:`estimate_bounds` (``_estimator``) is a chain of
+stages: the rows at the current and the predicted state (``_predictive``), then jerk
+authority (``_authority``), the feasibility bound (``_feasibility``) and the velocity
+look-ahead (``_lookahead``, with ``_braking`` and the path's plan of ``_curve``,
+:func:`build_plan`); ``_at_speed`` holds the rows at a speed v in closed form that the
+last three read.
 """
 
-from ._curve import with_velocity_curve
+from ._config import BoundsEstimator, Lookahead, LookaheadState
+from ._curve import Plan, TermTable, build_plan, check_plan
 from ._estimator import Estimate, estimate_bounds
 from ._joint import JointSource, kinematic_rows
 from ._joint_power import JointPowerSource
@@ -52,6 +54,7 @@ __all__ = [
     "BIG",
     "At",
     "Binding",
+    "BoundsEstimator",
     "Bounds",
     "BoundsReport",
     "Estimate",
@@ -62,17 +65,23 @@ __all__ = [
     "Kind",
     "Levels",
     "Limit",
+    "Lookahead",
+    "LookaheadState",
     "ModelLimits",
     "PathLimits",
     "PathSource",
+    "Plan",
     "Rows",
     "Source",
     "SpeedTerms",
+    "TermTable",
     "ToolLimits",
     "ToolSource",
     "TorqueRateSource",
     "TorqueSource",
     "TorqueTerms",
+    "build_plan",
+    "check_plan",
     "estimate_bounds",
     "friction_band",
     "intersect",
@@ -88,5 +97,4 @@ __all__ = [
     "tool_rows",
     "torque_at_speed",
     "torque_terms",
-    "with_velocity_curve",
 ]

@@ -37,9 +37,9 @@ def margin_rows(rows, betas, gammas, k):
 def authority_rows(scaler: Config, d, v, st):
     """The rows of :func:`jerk_authority` at speed v (closed form, :func:`jerk_rows_at`)."""
     rows, betas = jerk_rows_at(scaler, d, v, st)
-    k = jnp.maximum(scaler.jerk_margin, 0.0)
+    k = jnp.maximum(scaler.estimator.jerk_margin, 0.0)
     margin = margin_rows(rows[1:], betas[1:], [r.d for r in rows[1:]], k)
-    off = scaler.jerk_margin < 0
+    off = scaler.estimator.jerk_margin < 0
     return [r._replace(lo=jnp.where(off, -jnp.inf, r.lo), hi=jnp.where(off, jnp.inf, r.hi)) for r in margin]
 
 

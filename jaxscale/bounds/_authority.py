@@ -40,7 +40,7 @@ def jerk_authority(scaler: Config, pt: Point, report: BoundsReport) -> BoundsRep
     # the measured torque (measured: it made the closed loop's gain sensitivities 20× off
     # their differences).
     _, betas = jax.jvp(jerk_d, (ddu,), (jnp.ones_like(ddu),))
-    k = jnp.maximum(scaler.jerk_margin, 0.0)
+    k = jnp.maximum(scaler.estimator.jerk_margin, 0.0)
     rows = pt.now.jerk
     gammas = [r.d - beta * ddu[..., None] for r, beta in zip(rows, betas, strict=True)]
     margin = margin_rows(rows, betas, gammas, k)
@@ -60,7 +60,7 @@ def jerk_authority(scaler: Config, pt: Point, report: BoundsReport) -> BoundsRep
     # raised while ü < 0), never below 0 (above 0): no acceleration is forced.
     h = ramp_duration(ddu, report.ramp_jerk.lo, report.ramp_jerk.hi)
     # the ramp starts at the predicted state (speed u̇ + T·ü, where the rows of S± are taken)
-    v0 = du + scaler.dt * ddu if scaler.predictive else du
+    v0 = du + scaler.dt * ddu if scaler.estimator.predictive else du
     v_h = jnp.maximum(v0 + 0.5 * ddu * h, 0.0)
     ant = acc_interval(scaler, d_p, v_h, st_p)
     feas = int(Kind.FEASIBILITY)
@@ -73,7 +73,7 @@ def jerk_authority(scaler: Config, pt: Point, report: BoundsReport) -> BoundsRep
     lo = jnp.where(use_lo, jnp.minimum(ant.lo, 0.0), lo)
     k_hi, j_hi = jnp.where(use_hi, feas, jm), jnp.where(use_hi, ant.joint_hi, iv.joint_hi)
     k_lo, j_lo = jnp.where(use_lo, feas, jm), jnp.where(use_lo, ant.joint_lo, iv.joint_lo)
-    on = scaler.jerk_margin >= 0
+    on = scaler.estimator.jerk_margin >= 0
     lo_new = jnp.where(on & (lo > b.ddu_min), lo, b.ddu_min)
     hi_new = jnp.where(on & (hi < b.ddu_max), hi, b.ddu_max)
     binding = tag(report.binding, "ddu_min", lo_new != b.ddu_min, k_lo, j_lo)

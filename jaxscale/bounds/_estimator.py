@@ -10,7 +10,7 @@ import jax.numpy as jnp
 
 from ..path import PathDerivatives
 from ._authority import jerk_authority
-from ._config import Config
+from ._config import Config, LookaheadState
 from ._feasibility import feasibility
 from ._levels import At
 from ._lookahead import lookahead
@@ -29,29 +29,31 @@ class Estimate(NamedTuple):
     torques: TorqueTerms | None  # τ = a1·ü + a2, τ̇ = a1·u⃛ + b2 at the current state (None: no torque rows)
 
 
-def estimate_bounds(scaler: Config, u, du, ddu, measurement=None, watch=None) -> Estimate:
+def estimate_bounds(scaler: Config, u, du, ddu, measurement=None, lookahead_state=None) -> Estimate:
     """Bounds estimator at the state (u, u̇, ü), paper (32)–(39) with the safety stages.
 
     Args:
-      scaler: the configuration (:class:`~jaxscale.Scaler`): path, control period, limits,
-        ψ, robot and the options of each stage.
+      scaler: the configuration (:class:`~jaxscale.Scaler`): path, control period and the
+        estimator (:class:`~jaxscale.bounds.BoundsEstimator`: limits, ψ, robot and the
+        options of each stage).
       u: the filter's state at t_k: u,
       du: u̇,
       ddu: ü.
       measurement: controller mode (:class:`~jaxscale.dynamics.Measurement`); the torque
         rows then describe the torque the controller commands at t_k for the set-point
         u_{k+1} (:mod:`jaxscale.closedloop`). None: model-based.
-      watch: the look-ahead's watch point from the last step's report
-        (``BoundsReport.watch``; None: none).
+      lookahead_state: the look-ahead's state (:class:`~jaxscale.bounds.LookaheadState`: the
+        watch point from the last step's report and the path's plan; None: neither).
 
     Returns:
       :class:`Estimate`: the report, the path derivatives at u and the torque terms at t_k.
     """
-    pt = point(scaler, u, du, ddu, measurement, watch)
+    la = LookaheadState(None, None) if lookahead_state is None else lookahead_state
+    pt = point(scaler, u, du, ddu, measurement, la.watch, la.plan)
     report = rows(scaler, pt)
     report = jerk_authority(scaler, pt, report)
     report = feasibility(scaler, pt, report)
-    if scaler.lookahead_points > 0:
+    if scaler.estimator.lookahead.points > 0:
         report = lookahead(scaler, pt, report)
     return Estimate(report, pt.d, pt.terms)
 
@@ -60,14 +62,14 @@ def rows(scaler: Config, pt: Point, report: BoundsReport | None = None) -> Bound
     """The bounds (37)–(39) of every source's rows, with their binding rows and empty flags.
 
     Velocity and acceleration rows are taken at the predicted next state when
-    ``scaler.predictive`` (the state these bounds constrain), linearised in ü_{k+1}; jerk
+    ``scaler.estimator.predictive`` (the state these bounds constrain), linearised in ü_{k+1}; jerk
     rows at the current state, where the jerk is applied, and (predictive) also at the end
     of the period (:func:`end_rows`) and at each end with the other's f''' (:func:`crossed_rows`).
     Not predictive: all rows at the current state (the paper's choice). ``report`` is not
     read (the first stage).
     """
     vel, acc, jerk = pt.now
-    if scaler.predictive:
+    if scaler.estimator.predictive:
         T, d_vel, du_p, ddu, st, measurement = scaler.dt, pt.d_p, pt.du_p, pt.ddu, pt.st_p, pt.measurement
 
         def pred_levels(v):
@@ -92,7 +94,7 @@ def rows(scaler: Config, pt: Point, report: BoundsReport | None = None) -> Bound
         acc = [r._replace(c=r.c + h * g, d=r.d - h * g * ddu[..., None]) for r, g in zip(acc, dd, strict=True)]
         if pt.discrete:
             # (τ_k − τ_{k−1})/T with τ_k = a1·(ü_k + T·u⃛) + a2(u̇_p + T²/2·u⃛), linear in u⃛
-            taud = scaler.limits.taud
+            taud = scaler.estimator.limits.taud
             c = pred.a1 + h * da2
             d_rate = (pred.a1 * ddu[..., None] + pred.a2 - measurement.tau_prev) / T
             jerk = jerk + [Rows(Kind.TORQUE_RATE, c, d_rate, taud.lo, taud.hi)]

@@ -34,7 +34,7 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
     st = speed_terms_of(scaler, d) if st is None else st
     zero = jnp.zeros_like(v_max)
     iv0 = acc_interval(scaler, d, zero, st)
-    m = scaler.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
+    m = scaler.estimator.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
 
     def ok(v):
         iv = acc_interval(scaler, d, v, st)
@@ -69,7 +69,7 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
     iv_c = acc_interval(scaler, d, v_c, st)
     creep = (iv_c.lo <= 0.0) & (iv_c.hi >= 0.0) & ~iv_c.empty
     v = jnp.where(creep, jnp.maximum(v, v_c), v)
-    return jnp.where(scaler.feasibility_margin < 0, v_max, v)
+    return jnp.where(scaler.estimator.feasibility_margin < 0, v_max, v)
 
 
 def velocity_bound(scaler: Config, d, du, st):

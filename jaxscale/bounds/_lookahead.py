@@ -13,7 +13,7 @@ from ..path import path_derivatives
 from ._at_speed import acc_interval, jerk_rows_at
 from ._braking import max_speed_to_brake
 from ._config import Config
-from ._curve import curve_bound, curve_targets, table_terms
+from ._curve import Plan, curve_bound, curve_targets, table_terms
 from ._feasibility import velocity_bound
 from ._point import Point
 from ._rows import BoundsReport, Kind, Rows, intersect, lower_du_max, tag
@@ -71,7 +71,7 @@ def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
 
     The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·(i/N)²
     (w = 0 at the path end u_end, where the motion must stop).
-    With a braking deceleration A and jerk J, times ``lookahead_safety``, the distance to
+    With a braking deceleration A and jerk J, times ``Lookahead.safety``, the distance to
     brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
     the symmetric jerk-limited velocity change; R⁺ is lowered to the largest v that brakes
     to every w_i within u_i − u. A is the smallest −S⁻ found now and at the preview points,
@@ -99,9 +99,9 @@ def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     again with the ramp's points while it lies inside the ramp (see below); the report's
     ``watch`` is where it is tightest now.
 
-    With a plan (``velocity_curve`` and ``curve_terms``, :func:`with_velocity_curve`) the
-    velocity bound and the speed terms at the preview and ramp points are read from it
-    (:func:`point_bound`, :func:`point_terms`); without one they are computed at each point.
+    With a plan (``pt.plan``, :func:`~jaxscale.bounds.build_plan`) the velocity bound and
+    the speed terms at the preview and ramp points are read from it (:func:`point_bound`,
+    :func:`point_terms`); without one they are computed at each point.
     """
     # The preview geometry (where the points lie, the ramp shift s₀) depends on the current
     # u̇, ü; that dependence is cut from the gradient: through the filter's velocity guard
@@ -112,7 +112,7 @@ def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     u = pt.u
     du, ddu = lax.stop_gradient(pt.du), lax.stop_gradient(pt.ddu)
     # R⁺ bounds u̇_{k+1}, the speed at u_{k+1}: distances are measured from there (predictive)
-    u_next = u + scaler.dt * du + 0.5 * scaler.dt**2 * ddu if scaler.predictive else u
+    u_next = u + scaler.dt * du + 0.5 * scaler.dt**2 * ddu if scaler.estimator.predictive else u
     s = _State(u, du, ddu, jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0), u_next,
                jnp.asarray(scaler.path.u_end, u.dtype), jnp.asarray(1e-6, u.dtype))
     ramp, report = ramp_plan(scaler, pt, s, report)
@@ -122,28 +122,28 @@ def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     return lower_du_max(report, v, Kind.LOOKAHEAD)
 
 
-def point_bound(scaler: Config, u, d, du, st):
+def point_bound(scaler: Config, plan: Plan | None, u, d, du, st):
     """R⁺ at a point u of the look-ahead (path derivatives d, speed terms st): read from the
-    plan where the scaler has one (:func:`~jaxscale.bounds._curve.curve_bound`, the lesser
+    plan where the step has one (:func:`~jaxscale.bounds._curve.curve_bound`, the lesser
     of the velocity curve's two samples around u), else searched there (:func:`velocity_bound`)."""
-    if scaler.velocity_curve is not None:
-        return curve_bound(scaler, u)
+    if plan is not None:
+        return curve_bound(scaler, plan, u)
     return velocity_bound(scaler, d, du, st)
 
 
-def point_terms(scaler: Config, u, d):
+def point_terms(scaler: Config, plan: Plan | None, u, d):
     """The speed terms at a point u of the look-ahead (path derivatives d): interpolated in
-    the plan's table where the scaler has one (:func:`~jaxscale.bounds._curve.table_terms`),
+    the plan's table where the step has one (:func:`~jaxscale.bounds._curve.table_terms`),
     else evaluated there (None without torque rows)."""
-    if scaler.curve_terms is not None:
-        return table_terms(scaler, u, d)
+    if plan is not None and plan.terms is not None:
+        return table_terms(scaler, plan, u, d)
     return speed_terms_of(scaler, d)
 
 
 def _ramp(scaler: Config, s: _State, jerk_lo):
     """The ramp ü → 0 with the jerk ``jerk_lo`` (times the safety): jerk, duration, distance,
     peak speed."""
-    J = jnp.maximum(scaler.lookahead_safety * -jerk_lo, s.tiny)
+    J = jnp.maximum(scaler.estimator.lookahead.safety * -jerk_lo, s.tiny)
     t = s.a_pos / J
     return J, t, s.v0 * t + 0.5 * s.a_pos * t * t, s.v0 + 0.5 * s.a_pos * t
 
@@ -172,7 +172,7 @@ def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tup
 
     def terms_at(ui_):
         d = path_derivatives(scaler.path, ui_)
-        return d, point_terms(scaler, ui_, d)
+        return d, point_terms(scaler, pt.plan, ui_, d)
 
     def jerk_at(d, st, v_, a_):
         rows, betas = jerk_rows_at(scaler, d, v_, st)
@@ -180,7 +180,7 @@ def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tup
 
     def speed_at(ui_, d, st):
         iv = acc_interval(scaler, d, v_peak, st)
-        return point_bound(scaler, ui_, d, du, st), iv.hi, iv.empty, iv.joint_hi
+        return point_bound(scaler, pt.plan, ui_, d, du, st), iv.hi, iv.empty, iv.joint_hi
 
     ramp_frac = jnp.arange(1, RAMP_POINTS + 1, dtype=u.dtype) / RAMP_POINTS  # the last: the ramp's end
     u_ramp = jnp.minimum(u_next + jnp.maximum(u + s0 - u_next, 0.0) * ramp_frac, u_end)
@@ -218,27 +218,27 @@ def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
     where the motion must stop) and S⁺ at the peak speed; the jerk rows now; and the velocity
     curve's braking targets in the horizon, each with the authority of the preview points
     before it."""
-    n, u, du, u_end, s0 = scaler.lookahead_points, s.u, s.du, s.u_end, ramp.s
+    n, u, du, u_end, s0 = scaler.estimator.lookahead.points, s.u, s.du, s.u_end, ramp.s
     frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2
-    delta = s0 + jnp.maximum(du, 1e-3) * scaler.lookahead_horizon * frac
+    delta = s0 + jnp.maximum(du, 1e-3) * scaler.estimator.lookahead.horizon * frac
     ui = jnp.minimum(u + delta, u_end)
     delta = jnp.maximum(ui - s.u_next - s0, 0.0)
 
     def at_point(ui_):  # what does not depend on the speed braking passes a point with
         d = path_derivatives(scaler.path, ui_)
-        st = point_terms(scaler, ui_, d)
+        st = point_terms(scaler, pt.plan, ui_, d)
         # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
         # will have been ramped to 0
         peak = acc_interval(scaler, d, ramp.v_peak, st)
-        return d, st, point_bound(scaler, ui_, d, du, st), (peak.hi, peak.joint_hi)
+        return d, st, point_bound(scaler, pt.plan, ui_, d, du, st), (peak.hi, peak.joint_hi)
 
     d_pts, st_pts, w, (peak_hi, peak_joint) = jax.vmap(at_point)(ui)
     w = jnp.where(ui >= u_end, 0.0, w)
     w = jnp.maximum(w, 0.0)
     rows_now, betas_now = jerk_rows_at(scaler, pt.d_p, jnp.maximum(du, 0.0), pt.st_p)
     targets = None
-    if scaler.velocity_curve is not None:
-        pos, pos_auth, w_g, on = curve_targets(scaler, s.u_next, ui[-1])
+    if pt.plan is not None:
+        pos, pos_auth, w_g, on = curve_targets(scaler, pt.plan, s.u_next, ui[-1])
         idx = jnp.clip(jnp.searchsorted(ui, pos_auth, method="compare_all"), 0, n)
         d_g = jnp.where(on, jnp.maximum(pos - s.u_next - s0, 0.0), 0.0)  # in the ramp: distance 0
         w_g = jnp.where(on, jnp.maximum(w_g, 0.0), 1.0)
@@ -253,7 +253,7 @@ def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool):
 
     Returns (that speed, S⁻ at the points, (S⁺, empty, binding joints of S⁻ and S⁺) there).
     """
-    safety, tiny = scaler.lookahead_safety, s.tiny
+    safety, tiny = scaler.estimator.lookahead.safety, s.tiny
     per_point = jnp.ones(pv.u.shape + (1,), s.du.dtype)
 
     def at(d, st, w_):
@@ -333,19 +333,19 @@ def anticipation(scaler: Config, pt: Point, s: _State, report: BoundsReport, ram
     negative (point 0, at u + s₀, lies behind u_{k+1} when s₀ = 0). Also sets the report's
     watch point: where the ramp's S⁺ (its points and the last watch point) is tightest now.
     """
-    b, ddu, du, u_next, safety = report.bounds, s.ddu, s.du, s.u_next, scaler.lookahead_safety
+    b, ddu, du, u_next, safety = report.bounds, s.ddu, s.du, s.u_next, scaler.estimator.lookahead.safety
     s_hi_i, s_empty, s_jlo, s_jhi = acc
     s_hi = jnp.maximum(pv.peak_hi[0], 0.0)
-    use = (ddu > 0) & (s_hi < b.ddu_max) & (scaler.jerk_margin >= 0)
+    use = (ddu > 0) & (s_hi < b.ddu_max) & (scaler.estimator.jerk_margin >= 0)
     s_hi, j_hi = jnp.where(use, s_hi, b.ddu_max), jnp.where(use, pv.peak_joint[0], -1)
     reach = (pv.u - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
     reach = jnp.maximum(jnp.concatenate([reach[:1], reach[:-1]]), 0.0)
     slack = safety * reach
-    ok = ~s_empty & (scaler.jerk_margin >= 0)
+    ok = ~s_empty & (scaler.estimator.jerk_margin >= 0)
     cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
     # S⁺ also at the points inside the ramp, reached no sooner than at the peak speed
     r_slack = safety * (ramp.u - u_next) / jnp.maximum(ramp.v_peak, 1e-3)
-    r_ok = ~ramp.empty & (scaler.jerk_margin >= 0) & (ramp.s > 0)
+    r_ok = ~ramp.empty & (scaler.estimator.jerk_margin >= 0) & (ramp.s > 0)
     hi_all, slack_all = jnp.concatenate([s_hi_i, ramp.s_hi]), jnp.concatenate([slack, r_slack])
     cap_hi = jnp.where(jnp.concatenate([ok, r_ok]), hi_all + slack_all * -report.ramp_jerk.lo, jnp.inf)
     s_jhi = jnp.concatenate([s_jhi, ramp.joint_hi])

@@ -25,7 +25,8 @@ class Point(NamedTuple):
     ``now``: the rows of the three levels at t_k (the jerk rows are those the jerk applied
     over the period must meet); ``terms``: the torque terms there. ``measurement``: controller
     mode; ``discrete``: the torque-rate limit is the discrete row on (τ_k − τ_{k−1})/T.
-    ``watch``: the look-ahead's watch point from the last step (None: none).
+    ``watch``: the look-ahead's watch point from the last step (None: none); ``plan``: the
+    path's plan (:class:`~jaxscale.bounds.Plan`, None: none), both from the scaler's state.
     """
 
     u: Array
@@ -41,6 +42,7 @@ class Point(NamedTuple):
     measurement: Any = None
     discrete: bool = False
     watch: Array | None = None
+    plan: Any = None
 
 
 def rows_now(cfg: Config, pt: Point, ddu) -> tuple[list, list, list, TorqueTerms | None]:
@@ -52,22 +54,23 @@ def rows_now(cfg: Config, pt: Point, ddu) -> tuple[list, list, list, TorqueTerms
     return levels(cfg, pt.d, pt.du, ddu, pt.measurement, rate=not pt.discrete)
 
 
-def point(cfg: Config, u, du, ddu, measurement=None, watch=None) -> Point:
+def point(cfg: Config, u, du, ddu, measurement=None, watch=None, plan=None) -> Point:
     """The :class:`Point` of the state (u, u̇, ü): path derivatives at u and at the predicted
-    u_{k+1} (``cfg.predictive``), the speed terms there (model-based: both in one batched
+    u_{k+1} (``cfg.estimator.predictive``), the speed terms there (model-based: both in one batched
     evaluation; every row at t_k, τ, τ̇ and their ü-slopes, follows in closed form) and the
     rows at t_k."""
-    discrete = (cfg.predictive and measurement is not None and measurement.tau_prev is not None
-                and cfg.robot is not None and cfg.limits.taud is not None)
+    discrete = (cfg.estimator.predictive and measurement is not None and measurement.tau_prev is not None
+                and cfg.estimator.robot is not None and cfg.estimator.limits.taud is not None)
     T = cfg.dt
     d = path_derivatives(cfg.path, u)
     d_p = d
-    if cfg.predictive:
+    if cfg.estimator.predictive:
         d_p = path_derivatives(cfg.path, u + T * du + T * T / 2.0 * ddu)
-    if measurement is None and cfg.predictive:
+    if measurement is None and cfg.estimator.predictive:
         st, st_p = speed_terms_pair(cfg, d, d_p)
     else:
         st = st_p = speed_terms_of(cfg, d_p)
-    pt = Point(u, du, ddu, d, st, d_p, st_p, du + T * ddu, Levels([], [], []), None, measurement, discrete, watch)
+    pt = Point(u, du, ddu, d, st, d_p, st_p, du + T * ddu, Levels([], [], []), None, measurement, discrete, watch,
+               plan)
     vel, acc, jerk, terms = rows_now(cfg, pt, ddu)
     return pt._replace(now=Levels(vel, acc, jerk), terms=terms)

@@ -49,12 +49,12 @@ def crossed_rows(scaler: Config, d, d_p, du, du_p, ddu, terms, T):
     d_back, d_fwd = with_f3_of(d, d_p), with_f3_of(d_p, d)
     # at t_k: the end rows of a period of length 0 (the state (u̇, ü) itself)
     back = end_rows(scaler, d_back, du, ddu, None, 0.0)
-    taud = scaler.limits.taud
+    taud = scaler.estimator.limits.taud
     if terms is None or terms[1] is None or terms[1].db is None or taud is None:
         return back + end_rows(scaler, d_fwd, du_p, ddu, None, T)
     tt, st = terms
     delta = d_p.f3 - d.f3
-    m_x = jax.vmap(scaler.robot.mass_times)(jnp.stack([d.f, d_p.f]), jnp.stack([delta, -delta]))
+    m_x = jax.vmap(scaler.estimator.robot.mass_times)(jnp.stack([d.f, d_p.f]), jnp.stack([delta, -delta]))
     back_rate = Rows(Kind.TORQUE_RATE, tt.a1, tt.b2 + m_x[0] * du[..., None] ** 3, taud.lo, taud.hi)
     # jerk_rows_at puts the torque-rate row last
     *fwd, fwd_rate = end_rows(scaler, d_fwd, du_p, ddu, st._replace(db=st.db + m_x[1]), T)

@@ -92,7 +92,7 @@ class BoundsReport(NamedTuple):
     # None: the jerk bounds themselves (see ``jerk_authority`` in ``_authority``).
     ramp_jerk: Limit | None = None
     # The u where the look-ahead's anticipated S⁺ inside the ramp ü → 0 is tightest (+inf:
-    # none), read again at the next step (``ScalerState.watch``). None: no look-ahead.
+    # none), read again at the next step (``LookaheadState.watch``). None: no look-ahead.
     watch: Array | None = None
 
 

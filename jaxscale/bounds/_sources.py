@@ -63,16 +63,17 @@ def sources(cfg: Config) -> list[Source]:
     (the first binding row wins a tie): path, joint, tool, torque, torque rate, then the
     configuration's own ``constraints``. ψ scales the built-in velocity limits (the path's
     u̇, the joints' q̇, the tool's twist)."""
-    lim, psi = cfg.limits, cfg.psi
-    out: list[Source] = [PathSource(cfg.path_limits._replace(du=scaled(cfg.path_limits.du, psi))),
+    est = cfg.estimator
+    lim, psi = est.limits, est.psi
+    out: list[Source] = [PathSource(est.path_limits._replace(du=scaled(est.path_limits.du, psi))),
                          JointSource(lim._replace(qd=scaled(lim.qd, psi)))]
-    if cfg.tool_limits is not None:
-        out.append(ToolSource(cfg.tool_limits._replace(v=scaled(cfg.tool_limits.v, psi))))
-    if cfg.robot is not None and lim.tau is not None:
-        out.append(TorqueSource(cfg.robot, lim.tau))
-    if cfg.robot is not None and lim.taud is not None:
-        out.append(TorqueRateSource(cfg.robot, lim.taud))
-    return out + list(getattr(cfg, "constraints", ()))
+    if est.tool_limits is not None:
+        out.append(ToolSource(est.tool_limits._replace(v=scaled(est.tool_limits.v, psi))))
+    if est.robot is not None and lim.tau is not None:
+        out.append(TorqueSource(est.robot, lim.tau))
+    if est.robot is not None and lim.taud is not None:
+        out.append(TorqueRateSource(est.robot, lim.taud))
+    return out + list(est.constraints)
 
 
 def gather(srcs: list[Source], at: At) -> Levels:
@@ -99,12 +100,12 @@ def model_terms(cfg: Config, d, du, ddu, st, rate: bool = True) -> TorqueTerms |
     (:func:`~jaxscale.bounds.friction_band`). None where ``st`` is None."""
     if st is None:
         return None
-    a2 = torque_at_speed(cfg.robot, st, d, du)
+    a2 = torque_at_speed(cfg.estimator.robot, st, d, du)
     b2 = jnp.zeros_like(a2)
     if rate and st.da1 is not None:
-        beta, gamma = rate_at_speed(cfg.robot, st, d, du)
+        beta, gamma = rate_at_speed(cfg.estimator.robot, st, d, du)
         b2 = beta * ddu[..., None] + gamma
-    return with_friction_band(cfg.robot, TorqueTerms(st.a1, a2, b2), d.f1 * du[..., None])
+    return with_friction_band(cfg.estimator.robot, TorqueTerms(st.a1, a2, b2), d.f1 * du[..., None])
 
 
 def model_levels(cfg: Config, d, du, ddu, st):
@@ -122,9 +123,9 @@ def levels(cfg: Config, d, du, ddu, measurement, rate: bool = True):
     ``rate=False``: the caller discards the jerk level; the torque-rate jvp is skipped.
     """
     srcs, terms, rate_ = sources(cfg), None, False
-    if cfg.robot is not None and any(s.needs_terms for s in srcs):
+    if cfg.estimator.robot is not None and any(s.needs_terms for s in srcs):
         rate_ = rate and any(s.needs_rate for s in srcs)
-        terms = torque_terms(cfg.robot, d, du, ddu, measurement, rate=rate_)
+        terms = torque_terms(cfg.estimator.robot, d, du, ddu, measurement, rate=rate_)
     return (*gather(srcs, At(d, du, ddu, terms, rate_)), terms)
 
 
@@ -139,13 +140,13 @@ def speed_terms_pair(scaler: Config, d0, d1):
 
 def has_speed_terms(scaler: Config) -> bool:
     """Whether some source reads the model's torque terms (then the speed terms are computed)."""
-    return scaler.robot is not None and any(s.needs_terms for s in sources(scaler))
+    return scaler.estimator.robot is not None and any(s.needs_terms for s in sources(scaler))
 
 
 def speed_terms_of(scaler: Config, d):
     """The speed terms at d (with their u-derivatives where a source reads the torque rate),
     None where no source reads torque terms."""
     srcs = sources(scaler)
-    if scaler.robot is not None and any(s.needs_terms for s in srcs):
-        return speed_terms(scaler.robot, d, rate=any(s.needs_rate for s in srcs))
+    if scaler.estimator.robot is not None and any(s.needs_terms for s in srcs):
+        return speed_terms(scaler.estimator.robot, d, rate=any(s.needs_rate for s in srcs))
     return None

@@ -180,7 +180,7 @@ def diagnose_loop(signals, joint_names=None, *, limits=None) -> list[LoopEvent]:
       signals: the recorded :class:`~jaxscale.Signals` of :func:`~jaxscale.simulate`
         (``record=True``), unbatched.
       joint_names: the joints' names for the messages (None: ``joint k``).
-      limits: the scaler's :class:`~jaxscale.JointLimits` (``ClosedLoop.scaler.limits``), whose
+      limits: the scaler's :class:`~jaxscale.JointLimits` (``ClosedLoop.scaler.estimator.limits``), whose
         torque range sets the clipping tolerance, as in the run's metrics (None: 1e-9).
     Returns:
       the events, by time; an empty list: every measurement accepted, no torque clipped, no

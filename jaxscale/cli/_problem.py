@@ -30,7 +30,7 @@ from .._util import memory as _memory
 TOP_KEYS = {"robot", "dynamics", "path", "time_law", "limits", "dt", "duration", "lookahead_points", "velocity_curve"}
 # points of the look-ahead's velocity curve when the file does not say (as the property suite)
 VELOCITY_CURVE = 512
-CURVE_REFINE = 8  # samples per cell of the velocity curve (with_velocity_curve's default)
+CURVE_REFINE = 8  # samples per cell of the velocity curve (Lookahead.refine's default)
 LIMIT_KEYS = ("qd", "qdd", "qddd", "tau", "taud")
 ROBOT_KEYS = {"model", "joints", "hold", "friction_band"}
 
@@ -51,7 +51,7 @@ def path_bytes(n_waypoints: int, n_joints: int) -> int:
 
 def plan_bytes(n_curve: int, refine: int, n_joints: int) -> int:
     """An upper estimate of the bytes the path's plan takes while it is built
-    (:func:`~jaxscale.with_velocity_curve`: one feasibility search for each of its
+    (:func:`~jaxscale.bounds.build_plan`: one feasibility search for each of its
     (n − 1)·refine + 1 samples, in one program): 600·n² bytes per sample for n joints
     (XLA's memory analysis of the program, torque and torque-rate rows on: 1.24 kB per
     sample for the 2-joint RP arm, 22.5 kB for the 7-joint arm; tests/cli/test_cli.py
@@ -260,9 +260,9 @@ def build(problem: dict, base: pathlib.Path | None = None) -> Problem:
     if vc:
         check_memory("velocity_curve", f"a velocity curve of {vc} points ({(vc - 1) * CURVE_REFINE + 1} samples)",
                      plan_bytes(vc, CURVE_REFINE, n_joints))
-    scaler = _scaler.Scaler(path, _bounds.JointLimits(**lims), dt=dt, robot=robot, lookahead_points=la)
-    if vc:
-        scaler = _bounds.with_velocity_curve(scaler, vc, CURVE_REFINE)
+    lookahead = _bounds.Lookahead(la, curve_points=vc, refine=CURVE_REFINE)
+    scaler = _scaler.Scaler(path, _bounds.BoundsEstimator(_bounds.JointLimits(**lims), robot=robot,
+                                                          lookahead=lookahead), dt=dt)
     names = robot.joint_names if robot is not None else tuple(f"joint {k}" for k in range(n_joints))
     warnings = []
     if la == 0:
@@ -367,7 +367,7 @@ def run_file(src: str, out: str, events: list | None = None, progress=None, plot
     n_joints = len(built.joint_names)
     data.update({f"limit_{k}": np.broadcast_to(np.stack([np.asarray(v.lo, float), np.asarray(v.hi, float)]),
                                                 (2, n_joints))
-                 for k, v in scaler.limits._asdict().items() if v is not None})
+                 for k, v in scaler.estimator.limits._asdict().items() if v is not None})
     save_npz(out, data)
     if plot is not None:
         from ._plot import plot_result

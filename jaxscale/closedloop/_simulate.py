@@ -28,7 +28,17 @@ from .._util.loops import tie_to
 from ..bounds import Bounds, Limit
 from ..filter import FilterState
 from ..path import Path, path_derivatives
-from ..scaler import Scaler, ScalerState, advance_clock, check_scaler, scaler_init, scaler_step, tied_state
+from ..scaler import (
+    Scaler,
+    ScalerState,
+    advance_clock,
+    check_scaler,
+    scaler_init,
+    scaler_step,
+    tied_state,
+    with_plan,
+    without_plan,
+)
 from ..timelaw import TimeLaw, check_time_law, reference_at
 from ._controller import Controller
 from ._faults import OK, Faults, inject, verdict
@@ -189,7 +199,8 @@ class _Carry(NamedTuple):
     error: tuple  # set-point − measurement at the last accepted measurement (held while rejected)
 
 
-def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Signals]:
+def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry, plan=None) -> tuple[_Carry, Signals]:
+    """One period of the loop; ``carry.scaler`` without its plan, which is ``plan``."""
     sc, ctrl = cl.scaler, cl.controller
     T = jnp.asarray(sc.dt, carry.plant.q.dtype)
     path: Path = sc.path
@@ -217,7 +228,8 @@ def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Sig
         bounds, empty, jerk = Bounds(nan, nan, nan, nan, nan, nan), jnp.zeros(3, bool), ref.dddu
     else:
         tau_prev = carry.tau_cmd if cl.discrete_rate else None
-        ss, sample = scaler_step(sc, carry.scaler, ref, ctrl.measurement(q_m, dq_m, ddq_m, tau_prev))
+        ss, sample = scaler_step(sc, with_plan(carry.scaler, plan), ref, ctrl.measurement(q_m, dq_m, ddq_m, tau_prev))
+        ss = without_plan(ss)[0]
         state_k, bounds, empty, jerk = fs, sample.bounds, sample.empty, sample.dddu
         nxt = ss.filter
     d = path_derivatives(path, nxt.u)
@@ -244,7 +256,7 @@ def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry) -> tuple[_Carry, Sig
 
 def _step_metrics(cl: ClosedLoop, s: Signals, u_end, first: Array) -> Metrics:
     """Metrics of one period (reduced over time by max/sum/min); ``first`` masks τ̇ at k = 0."""
-    lim = cl.scaler.limits
+    lim = cl.scaler.estimator.limits
     tol = 1e-9 if s.u.dtype == jnp.float64 else 1e-5
     done = s.u >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end))
     ref_done = s.u_d >= u_end - tol * jnp.maximum(1.0, jnp.abs(u_end))
@@ -306,10 +318,12 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
     # tied to the inputs: one pass of scan's fixpoint under vmap and jvp (``tie_to``)
     tie = tie_to(cl, time_law)
     carry = tie(carry._replace(scaler=None))._replace(scaler=tied_state(carry.scaler, tie))
+    scaler_state, plan = without_plan(carry.scaler)  # the plan: a constant of the loop
+    carry = carry._replace(scaler=scaler_state)
 
     if record:
         def body(c, _):
-            return _step(cl, time_law, c)
+            return _step(cl, time_law, c, plan)
 
         _, sig = lax.scan(body, carry, None, length=n_steps)
         first = jnp.arange(n_steps) == 0
@@ -322,7 +336,7 @@ def simulate(cl: ClosedLoop, time_law: TimeLaw, n_steps: int, key=None, record: 
 
     def body_r(c, _):
         state, acc = c
-        state, sig = _step(cl, time_law, state)
+        state, sig = _step(cl, time_law, state, plan)
         m = _step_metrics(cl, sig, u_end, sig.t <= carry.scaler.t)
         return (state, _reduce(acc, m)), None
 

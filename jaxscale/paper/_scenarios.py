@@ -19,7 +19,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from ..bounds import JointLimits
+from ..bounds import BoundsEstimator, JointLimits, Lookahead
 from ..closedloop import ClosedLoop, Controller, Plant, Sensor
 from ..dynamics import load_robot, perturb_robot
 from ..scaler import Scaler
@@ -85,9 +85,9 @@ def paper_scenario(name: str, *, saturate: bool = True, noise_std: float = NOISE
     controller = Controller(model, kp, kv)
     path = rp_ellipse()
     if name == "gf_only":
-        scaler = Scaler(path, JointLimits(tau=lim.tau), dt=DT, robot=model)
+        scaler = Scaler(path, BoundsEstimator(JointLimits(tau=lim.tau), robot=model), dt=DT)
     else:
-        scaler = Scaler(path, lim, dt=DT, robot=model, lookahead_points=lookahead_points)
+        scaler = Scaler(path, BoundsEstimator(lim, robot=model, lookahead=Lookahead(lookahead_points)), dt=DT)
     rate = name not in ("direct", "gf_only")
     plant = Plant(plant_robot, lim.tau if saturate else None, lim.taud if (saturate and rate) else None,
                   substeps=PLANT_SUBSTEPS)

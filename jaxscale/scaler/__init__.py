@@ -4,6 +4,7 @@ until the path end."""
 
 from ._online import CompiledStep, GuaranteeWarning, compile_step
 from ._scaler import (
+    Guard,
     Sample,
     Scaler,
     ScalerState,
@@ -15,12 +16,16 @@ from ._scaler import (
     scaler_init,
     scaler_step,
     tied_state,
+    with_estimator,
+    with_plan,
+    without_plan,
 )
 from ._validate import check_scaler
 
 __all__ = [
     "CompiledStep",
     "GuaranteeWarning",
+    "Guard",
     "Sample",
     "Scaler",
     "ScalerState",
@@ -34,4 +39,7 @@ __all__ = [
     "scaler_init",
     "scaler_step",
     "tied_state",
+    "with_estimator",
+    "with_plan",
+    "without_plan",
 ]

@@ -22,8 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..bounds import check_plan
 from ..timelaw import Reference
-from ._scaler import Scaler, ScalerState, scaler_init, scaler_step
+from ._scaler import Scaler, ScalerState, scaler_init, scaler_step, with_plan, without_plan
 from ._validate import check_scaler
 
 
@@ -84,14 +85,21 @@ class CompiledStep:
         check_scaler(scaler)
         dtype = np.dtype(jnp.result_type(state.filter.u))
         self.flat_dtype = dtype
+        # The path's plan is a constant of the program (it does not change from step to
+        # step): the flat vectors carry the rest of the state, and the states returned carry
+        # the example's plan again.
+        state, plan = without_plan(state)
+        check_plan(scaler, plan)
+        self._plan = plan
         s_leaves, self._s_tree = jax.tree.flatten(state)
         self._s_layout, n_s = _layout(s_leaves)
         self._n_state = n_s
         self._has_measurement = measurement is not None
         # the input vector: state, reference (4), ψ, measurement, then the trip count
-        if jnp.ndim(scaler.psi) != 0:
-            raise ValueError(f"scaler.psi: compile_step takes one scalar ψ, got shape {jnp.shape(scaler.psi)}")
-        self._psi = float(scaler.psi)
+        est = scaler.estimator
+        if jnp.ndim(est.psi) != 0:
+            raise ValueError(f"estimator.psi: compile_step takes one scalar ψ, got shape {jnp.shape(est.psi)}")
+        self._psi = float(est.psi)
         if measurement is not None:
             m_leaves, self._m_tree = jax.tree.flatten(measurement)
             self._m_layout, n_in = _layout(m_leaves, n_s + 5)
@@ -100,7 +108,11 @@ class CompiledStep:
         self._n_in = n_in
         ex_ref = Reference(*(jnp.zeros((), dtype) for _ in range(4)))
         args = (state, ex_ref) if measurement is None else (state, ex_ref, measurement)
-        next_state, sample = jax.eval_shape(lambda s, r, *m: scaler_step(scaler, s, r, *m), *args)
+        def step(sc, s, r, *m):  # the step on the state without its plan
+            nxt, sample = scaler_step(sc, with_plan(s, plan), r, *m)
+            return without_plan(nxt)[0], sample
+
+        next_state, sample = jax.eval_shape(lambda s, r, *m: step(scaler, s, r, *m), *args)
         if jax.tree.structure(next_state) != self._s_tree:
             raise TypeError("state: scaler_step returns a state of another structure than the example")
         o_leaves, self._o_tree = jax.tree.flatten((next_state, sample))
@@ -114,8 +126,8 @@ class CompiledStep:
             s = jax.tree.unflatten(s_tree, _unpack(xs, s_layout, jnp))
             ref = Reference(*(x[n_s + i] for i in range(4)))
             m = () if m_tree is None else (jax.tree.unflatten(m_tree, _unpack(x, m_layout, jnp)),)
-            sc = dataclasses.replace(scaler, psi=x[n_s + 4])
-            out = jax.tree.leaves(scaler_step(sc, s, ref, *m))
+            sc = dataclasses.replace(scaler, estimator=dataclasses.replace(est, psi=x[n_s + 4]))
+            out = jax.tree.leaves(step(sc, s, ref, *m))
             return jnp.concatenate([jnp.ravel(v).astype(dtype) for v in out])
 
         def program(x):
@@ -139,6 +151,10 @@ class CompiledStep:
     def _pack_state(self, state) -> np.ndarray:
         if self._last is not None and state is self._last[0]:
             return self._last[1]
+        state, plan = without_plan(state)
+        if plan is not self._plan and not _same(plan, self._plan):
+            raise ValueError("state.lookahead.plan: not the plan this step was compiled with (its program holds "
+                             "the example state's plan); compile_step again for another plan")
         leaves = jax.tree.leaves(state)
         if len(leaves) != len(self._s_layout):
             raise TypeError(f"state: {len(leaves)} leaves, compiled for {len(self._s_layout)}")
@@ -172,8 +188,16 @@ class CompiledStep:
                 x[leaf.offset:leaf.offset + leaf.size] = np.ravel(v)
         out = np.asarray(self.compiled(x))
         next_state, sample = jax.tree.unflatten(self._o_tree, _unpack(out, self._o_layout, np))
+        next_state = with_plan(next_state, self._plan)
         self._last = (next_state, out[:n_s])
         return next_state, sample
+
+
+def _same(a, b) -> bool:
+    """Two plans (or None) of equal structure and values."""
+    la, ta = jax.tree.flatten(a)
+    lb, tb = jax.tree.flatten(b)
+    return ta == tb and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(la, lb, strict=True))
 
 
 def _leaf_names(tree) -> list[str]:
@@ -201,9 +225,9 @@ def compile_step(scaler: Scaler, state: ScalerState | None = None, measurement=N
     Warns (:class:`GuaranteeWarning`) for a scaler without the look-ahead, whose limits can be
     exceeded where a bound falls faster than the filter can brake (docs/limitations.md#conditions).
     """
-    if scaler.lookahead_points == 0:
-        warnings.warn("scaler: lookahead_points is 0 (the paper's estimator alone): where a bound falls faster "
-                      "than the filter can brake a limit can be exceeded; lookahead_points=16 brakes ahead of time "
-                      "(docs/limitations.md#conditions)", GuaranteeWarning, stacklevel=2)
+    if scaler.estimator.lookahead.points == 0:
+        warnings.warn("scaler: estimator.lookahead.points is 0 (the paper's estimator alone): where a bound falls "
+                      "faster than the filter can brake a limit can be exceeded; Lookahead(points=16) brakes ahead "
+                      "of time (docs/limitations.md#conditions)", GuaranteeWarning, stacklevel=2)
     state = scaler_init(scaler) if state is None else state
     return CompiledStep(scaler, state, measurement)  # checks the scaler

@@ -27,10 +27,11 @@ from ..bounds import (
     BIG,
     Binding,
     Bounds,
+    BoundsEstimator,
     BoundsReport,
-    JointLimits,
-    PathLimits,
-    ToolLimits,
+    LookaheadState,
+    build_plan,
+    check_plan,
     estimate_bounds,
     resolve_crossed,
 )
@@ -44,107 +45,92 @@ Array = jax.Array
 
 @dataclasses.dataclass(frozen=True)
 class Scaler:
-    """Configuration of the online scaler (a pytree: arrays are leaves, ints are static).
+    """Configuration of the online scaler (paper Fig. 2; a pytree: arrays are leaves, the
+    integers that set shapes are static).
 
     Attributes:
       path: the geometric path q_d = f(u).
-      limits: joint limits (velocity, acceleration, jerk, torque, torque rate).
-      path_limits: user limits on u̇, ü, u⃛.
+      estimator: the bounds estimator (:class:`~jaxscale.BoundsEstimator`): the limits, ψ,
+        the robot model, the options of each stage and the look-ahead
+        (:class:`~jaxscale.Lookahead`).
       dt: control period T. Limits are met at the samples; between them (a constant jerk over
         each period) the motion can go over by a margin that grows with T: on the RP problem
         in minimum-time use, ≤ 2.3e-6 of a range at 1 ms, ≤ 1.8e-3 at 20 ms, and at 50 ms an
         interval empties (``benchmarks/control_period.py``).
-      psi: global factor ψ ∈ (0, 1] on the joint and path velocity limits (thesis ch. 2).
-      robot: dynamics model for the torque rows (``None``: kinematic rows only).
-      predictive: evaluate the velocity and acceleration rows at the predicted next state
-        (u_{k+1}, u̇_{k+1}), the state these bounds actually constrain, instead of at the
-        current one (the paper's choice). Removes the O(T) lag between bound and limit.
-      lookahead_points: number of preview points of the velocity look-ahead (0: off).
-      lookahead_horizon: preview length in seconds at the current speed u̇.
-      lookahead_safety: factor ∈ (0, 1] on the braking capability the look-ahead assumes.
-      feasibility_margin: κ ∈ [0, 1), or a negative value to switch it off. R⁺ is lowered to
-        the largest u̇ at which the acceleration interval [S⁻, S⁺] (joint acceleration,
-        torque and path rows along the path, and the jerk-margin rows below) still contains
-        [−κ m, κ m], with m the smaller of −S⁻ and S⁺ at u̇ = 0. It is the maximum-velocity
-        curve of the acceleration rows, with a margin (the thesis' local bound-scaling R̃⁺,
-        docs/theory/bounds.md §5). Without it, the f''u̇² and Coriolis terms can make S⁻ > 0 at high
-        speed: the filter could then only accelerate.
-      jerk_margin: κ_j ∈ [0, 1), or negative to switch it off: the fraction of each two-sided
-        jerk-level limit (joint jerk, torque rate) kept free at u⃛ = 0, which bounds ü (the
-        thesis' thresholds Ũ on the jerk bounds, :func:`~jaxscale.bounds._authority.jerk_authority`). Without it, the
-        f'''u̇³ and torque-rate terms can make U⁻ > 0: the filter could then not brake.
-      tool_limits: limits on the tool's twist, acceleration and jerk (thesis (3.9)–(3.11));
-        the path must carry its tool pose (:func:`~jaxscale.ik_path`, :func:`~jaxscale.with_tool`).
-        ψ scales the tool velocity limits too.
-      velocity_curve: R⁺ (velocity rows lowered to R̃⁺) sampled on a uniform grid of u over
-        [0, u_end], set by :func:`with_velocity_curve`; the look-ahead then also brakes to
-        every cell of the grid in its horizon (``curve_refine`` samples each), not only to its
-        preview points (``None``: off).
-      curve_refine: samples of ``velocity_curve`` per braking cell (static): a cell's target is
-        the least R⁺ sampled in it, so that dips narrower than a cell are kept.
-      curve_terms: the speed terms on the velocity curve's cell ends
-        (:class:`~jaxscale.bounds._curve.TermTable`), set with it where torque rows are on:
-        the look-ahead reads R⁺ and the speed terms at its preview and ramp points from the
-        two (the per-path plan) instead of searching and evaluating the dynamics there. Build
-        both again (:func:`with_velocity_curve`, inside the traced function) when the path,
-        the limits, ψ or the model change.
-      curve_psi: the ψ the plan was built for (set by :func:`with_velocity_curve`; None: the
-        scaler's own). Where ψ is lowered below it online, the look-ahead reads the curve times
-        ψ/curve_psi, a lower bound of the curve at the new ψ (R⁺ = min(ψ·R_vel, R̃⁺) with R̃⁺
-        independent of ψ): it brakes for the new velocity limits without a new plan
-        (docs/guide/online.md#limits-online).
-      constraints: further constraint sources (:class:`~jaxscale.bounds.Source`, each a
-        pytree), after the built-in ones (``js.bounds.sources``): a limit type of your own.
+
+    Nothing derived is stored here: the path's plan (``Lookahead.curve_points``) is built
+    by :func:`scaler_init` into the state, from the configuration it is given.
     """
 
     path: Path
-    limits: JointLimits = JointLimits()
-    path_limits: PathLimits = PathLimits()
+    estimator: BoundsEstimator = BoundsEstimator()
     dt: Array | float = 1e-3
-    psi: Array | float = 1.0
-    robot: Any = None
-    predictive: bool = True
-    lookahead_points: int = 0
-    lookahead_horizon: Array | float = 0.5
-    lookahead_safety: Array | float = 0.8
-    feasibility_margin: Array | float = 0.1
-    jerk_margin: Array | float = 0.2
-    tool_limits: ToolLimits | None = None
-    velocity_curve: Array | None = None
-    curve_refine: int = 1
-    curve_terms: Any = None
-    curve_psi: Array | float | None = None
-    constraints: tuple = ()
 
 
-jax.tree_util.register_dataclass(
-    Scaler,
-    data_fields=["path", "limits", "path_limits", "dt", "psi", "robot", "lookahead_horizon",
-                 "lookahead_safety", "feasibility_margin", "jerk_margin", "tool_limits", "velocity_curve",
-                 "curve_terms", "curve_psi", "constraints"],
-    meta_fields=["predictive", "lookahead_points", "curve_refine"],
-)
+jax.tree_util.register_dataclass(Scaler, data_fields=["path", "estimator", "dt"], meta_fields=[])
+
+
+def with_estimator(scaler: Scaler, **changes) -> Scaler:
+    """``scaler`` with these fields of its estimator replaced, e.g. ``with_estimator(scaler,
+    psi=0.5)`` (``dataclasses.replace`` one level down; traced values welcome).
+
+    Args:
+      scaler: the configuration.
+      **changes: :class:`~jaxscale.BoundsEstimator` fields and their new values.
+    Returns:
+      A new :class:`Scaler`.
+    """
+    return dataclasses.replace(scaler, estimator=dataclasses.replace(scaler.estimator, **changes))
+
+
+class Guard(NamedTuple):
+    """What the filter's velocity guard carries from one step to the next: R⁺ at the last
+    step (+inf before the first) and the rate Ṙ⁺ it was falling with (0), from which the
+    guard takes the rate of a falling bound."""
+
+    du_max: Array | float = jnp.inf
+    du_max_rate: Array | float = 0.0
 
 
 class ScalerState(NamedTuple):
-    """Time, filter state, and R⁺ and its rate at the last step (+inf and 0 before the
-    first), from which the filter's velocity guard takes the rate of a falling bound; and
-    the look-ahead's watch point (+inf: none; ``BoundsReport.watch``); the rounding error of
-    the clock t (compensated summation, :func:`advance_clock`)."""
+    """The scaler's state between two steps.
+
+    Attributes:
+      t: the time t_k of the next step.
+      filter: the filter's state (u, u̇, ü) (:class:`~jaxscale.filter.FilterState`).
+      guard: the velocity guard's memory (:class:`Guard`).
+      lookahead: the look-ahead's watch point and the path's plan
+        (:class:`~jaxscale.bounds.LookaheadState`).
+      t_error: the rounding error of the clock t (compensated summation, :func:`advance_clock`).
+    """
 
     t: Array
     filter: FilterState
-    du_max: Array | float = jnp.inf
-    du_max_rate: Array | float = 0.0
-    watch: Array | float = jnp.inf
+    guard: Guard = Guard()
+    lookahead: LookaheadState = LookaheadState()
     t_error: Array | float = 0.0
 
 
 def tied_state(state: ScalerState, tie) -> ScalerState:
     """``state`` passed through ``tie`` (``loops.tie_to``) for a loop's initial carry, except
-    the clock (t, its rounding error), which depends on t0 and dt only: tying it would give
-    the time law's evaluation a tangent or a batch axis it does not need."""
-    return tie(state._replace(t=None, t_error=None))._replace(t=state.t, t_error=state.t_error)
+    the clock (t, its rounding error), which depends on t0 and dt only, and the plan, which
+    depends on the scaler alone: tying them would give the time law's evaluation or the
+    plan a tangent or a batch axis they do not need."""
+    la = state.lookahead
+    tied = tie(state._replace(t=None, t_error=None, lookahead=la._replace(plan=None)))
+    return tied._replace(t=state.t, t_error=state.t_error, lookahead=tied.lookahead._replace(plan=la.plan))
+
+
+def without_plan(state: ScalerState) -> tuple[ScalerState, Any]:
+    """(``state`` without its plan, the plan): a loop over steps carries the first and
+    closes over the second (:func:`with_plan` in its body), which is loop-invariant. Carried,
+    reverse-mode differentiation would keep the plan's values once per step."""
+    return state._replace(lookahead=state.lookahead._replace(plan=None)), state.lookahead.plan
+
+
+def with_plan(state: ScalerState, plan) -> ScalerState:
+    """``state`` with the plan ``plan`` (the inverse of :func:`without_plan`)."""
+    return state._replace(lookahead=state.lookahead._replace(plan=plan))
 
 
 def advance_clock(state: ScalerState, dt) -> tuple[Array, Array]:
@@ -179,16 +165,29 @@ class Sample(NamedTuple):
 
 
 def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerState:
-    """Scaler state at time t0 with the filter at (u0, u̇0, ü0).
+    """Scaler state at time t0 with the filter at (u0, u̇0, ü0), and the path's plan where
+    the look-ahead has one (``Lookahead.curve_points``; :func:`~jaxscale.bounds.build_plan`).
 
-    Called outside a trace, the state is committed to the default device, as the states that
-    a jitted :func:`scaler_step` returns are, so that the step's second call reuses the
-    program its first call compiled.
+    Call it where the configuration is: inside the traced function when the path, the
+    limits, ψ or the model are traced, so that the plan is built from them. Called outside a
+    trace, the state is committed to the default device, as the states that a jitted
+    :func:`scaler_step` returns are, so that the step's second call reuses the program its
+    first call compiled.
+
+    Args:
+      scaler: the configuration.
+      u0: the path parameter u at t0 (its dtype, or float, is the scaler's working precision).
+      du0: u̇ at t0.
+      ddu0: ü at t0.
+      t0: the time of the first step.
+    Returns:
+      :class:`ScalerState`.
     """
     fs = filter_init(u0, du0, ddu0)
     inf = jnp.full_like(fs.u, jnp.inf)
     t = jnp.asarray(t0, fs.u.dtype)
-    state = ScalerState(t, fs, inf, jnp.zeros_like(fs.u), inf, jnp.zeros_like(t))
+    plan = build_plan(scaler) if scaler.estimator.lookahead.curve_points else None
+    state = ScalerState(t, fs, Guard(inf, jnp.zeros_like(fs.u)), LookaheadState(inf, plan), jnp.zeros_like(t))
     if any(isinstance(x, loops.TRACER) for x in jax.tree.leaves(state)):
         return state
     return jax.device_put(state, jax.devices()[0])
@@ -197,12 +196,20 @@ def scaler_init(scaler: Scaler, u0=0.0, du0=0.0, ddu0=0.0, t0=0.0) -> ScalerStat
 def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measurement=None):
     """One online scaling step: bounds at the current state, filter, path generator.
 
-    Returns (next state, :class:`Sample` at the current time).
+    Args:
+      scaler: the configuration.
+      state: the state at t_k (from :func:`scaler_init` or the last step).
+      reference: the time law's (u_d, u̇_d, ü_d, u⃛_d) at t_k (:func:`~jaxscale.reference_at`).
+      measurement: controller mode (:class:`~jaxscale.dynamics.Measurement`; None: model-based).
+    Returns:
+      (next state, :class:`Sample` at t_k).
     """
     fs = state.filter
+    check_plan(scaler, state.lookahead.plan)
     report: BoundsReport
+    watch = jnp.asarray(state.lookahead.watch, fs.u.dtype)
     report, d, extra = estimate_bounds(scaler, fs.u, fs.du, fs.ddu, measurement,
-                                     jnp.asarray(state.watch, fs.u.dtype))
+                                       state.lookahead._replace(watch=watch))
     # The filter state's dtype is the scaler's working precision.
     cast = lambda tree: jax.tree.map(lambda x: jnp.asarray(x, fs.u.dtype), tree)  # noqa: E731
     reference = cast(reference)
@@ -220,18 +227,18 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
     # (the smaller of the two falls): a single-step drop or a bound that jitters is not
     # extrapolated (measured: extrapolating every fall stalled a random RP case 1.5e-7 short
     # of the path end under an R⁺ alternating 0 / 4e-4).
-    r_now, r_prev = bounds.du_max, jnp.asarray(state.du_max, fs.u.dtype)
+    r_now, r_prev = bounds.du_max, jnp.asarray(state.guard.du_max, fs.u.dtype)
     known = (r_prev < BIG) & (r_now < BIG)
     fall = jnp.where(known, (jnp.minimum(r_now, BIG) - jnp.minimum(r_prev, BIG)) / T, 0.0)
     fall = jnp.clip(fall, jnp.minimum(jnp.maximum(bounds.ddu_min, -BIG), 0.0), 0.0)
-    rate = jnp.maximum(fall, jnp.asarray(state.du_max_rate, fs.u.dtype))
+    rate = jnp.maximum(fall, jnp.asarray(state.guard.du_max_rate, fs.u.dtype))
     # Whatever binds R⁺, the look-ahead's braking curve included (64 random RP cases, median
     # traversal time 2.459 s against 2.357 s without the rate: the lag had let the motion
     # ride above R⁺; leaving the look-ahead's R⁺ out gave back 2.357 s with a q̇ excess of
     # 1.1e-3 and a q⃛ excess of 3.9e-3 of the range, using the rate only while u̇ is above R⁺
     # gave the q̇ excess back at 2.458 s).
     nxt = filter_step(fs, reference, bounds, T, du_max_rate=rate, ramp_jerk=cast(report.ramp_jerk))
-    watch = state.watch if report.watch is None else jnp.asarray(report.watch, fs.u.dtype)
+    watch = state.lookahead.watch if report.watch is None else jnp.asarray(report.watch, fs.u.dtype)
     j = nxt.dddu
     u_end = jnp.asarray(scaler.path.u_end, fs.u.dtype)
     du_, ddu_, j_ = fs.du[..., None], fs.ddu[..., None], j[..., None]
@@ -255,7 +262,7 @@ def scaler_step(scaler: Scaler, state: ScalerState, reference: Reference, measur
         extra=None if extra is None else Torques(extra.a1 * ddu_ + extra.a2, extra.a1 * j_ + extra.b2),
     )
     t_next, t_error = advance_clock(state, scaler.dt)
-    return ScalerState(t_next, nxt, r_now, fall, watch, t_error), sample
+    return ScalerState(t_next, nxt, Guard(r_now, fall), state.lookahead._replace(watch=watch), t_error), sample
 
 
 class Torques(NamedTuple):
@@ -281,17 +288,30 @@ class Trajectory(NamedTuple):
         return ~(jnp.asarray(self.any_empty) | jnp.asarray(self.any_bad))
 
 
-def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0) -> Trajectory:
+def scale(scaler: Scaler, time_law: TimeLaw, n_steps: int, u0=0.0, t0=0.0, *,
+          state: ScalerState | None = None) -> Trajectory:
     """Scale ``time_law`` along ``scaler.path`` for ``n_steps`` control periods.
 
     A ``lax.scan`` of :func:`scaler_step`; the reference is the time law saturated at the
     path end. Jit with ``n_steps`` static: ``jax.jit(scale, static_argnums=2)``.
+
+    Args:
+      scaler: the configuration.
+      time_law: the reference u_d(t).
+      n_steps: periods to run (a positive int, static).
+      u0: u at t0, from rest; its dtype (or float) is the working precision.
+      t0: the time of the first step.
+      state: start from this state instead (``u0`` and ``t0`` are then not read): one from
+        :func:`scaler_init`, to build the path's plan once for several runs.
+    Returns:
+      :class:`Trajectory`.
     """
     _check_run(scaler, time_law, u0, t0)
     if not isinstance(n_steps, int) or n_steps < 1:
         raise ValueError(f"n_steps: must be a positive int (static under jit), got {n_steps!r}")
-    dtype = jnp.result_type(u0, float)
-    state = tied_state(scaler_init(scaler, jnp.asarray(u0, dtype), t0=t0), loops.tie_to(scaler, time_law, u0))
+    if state is None:
+        state = scaler_init(scaler, jnp.asarray(u0, jnp.result_type(u0, float)), t0=t0)
+    state = tied_state(state, loops.tie_to(scaler, time_law, u0))
     _, samples = _scan_chunk(scaler, time_law, state, n_steps)
     return _trajectory(jnp, samples)
 
@@ -315,11 +335,14 @@ def _scan_chunk(scaler: Scaler, time_law: TimeLaw, state: ScalerState, length: i
     """``length`` periods of the scan of :func:`scaler_step` from ``state``, the reference the
     time law saturated at the path end: (state after, samples)."""
     u_end = scaler.path.u_end
+    state, plan = without_plan(state)
 
     def body(st, _):
-        return scaler_step(scaler, st, reference_at(time_law, st.t, u_end))
+        nxt, sample = scaler_step(scaler, with_plan(st, plan), reference_at(time_law, st.t, u_end))
+        return without_plan(nxt)[0], sample
 
-    return lax.scan(body, state, None, length=length)
+    state, samples = lax.scan(body, state, None, length=length)
+    return with_plan(state, plan), samples
 
 
 _scan_chunk_jit = jax.jit(_scan_chunk, static_argnums=3)

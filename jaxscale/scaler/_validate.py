@@ -14,8 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._util.checks import check_finite, concrete
-from ..bounds import Limit
-from ..bounds._sources import has_speed_terms
+from ..bounds import BoundsEstimator, Limit, Lookahead
 from ..path import path_derivatives
 
 _GRID = 257  # samples of the path for the stop-point and joint-range checks
@@ -42,7 +41,18 @@ def _check_limit(name: str, lim: Limit | None, n: int, allow_inf: bool) -> None:
 
 
 def check_scaler(scaler) -> None:
-    """Validate a :class:`~jaxscale.Scaler` (see the module docstring)."""
+    """Validate a :class:`~jaxscale.Scaler` (see the module docstring); errors name the field
+    by its place in the scaler (``estimator.limits.qd.hi``, ``estimator.lookahead.points``)."""
+    from ._scaler import Scaler  # (the scaler module imports this one)
+
+    if not isinstance(scaler, Scaler):
+        raise TypeError(f"scaler: expected a jaxscale.Scaler, got {type(scaler).__name__}")
+    est = scaler.estimator
+    if not isinstance(est, BoundsEstimator):
+        raise TypeError(f"estimator: expected a jaxscale.BoundsEstimator, got {type(est).__name__}")
+    la = est.lookahead
+    if not isinstance(la, Lookahead):
+        raise TypeError(f"estimator.lookahead: expected a jaxscale.Lookahead, got {type(la).__name__}")
     path = scaler.path
     try:
         q0 = jax.eval_shape(path, jnp.zeros(np.shape(path.u_end), float)) if not np.ndim(path.u_end) else None
@@ -54,72 +64,54 @@ def check_scaler(scaler) -> None:
             raise ValueError(f"path: f(u) must be a vector of joint positions, got shape {q0.shape}")
         n = q0.shape[0]
         for field in ("qd", "qdd", "qddd", "tau", "taud"):
-            _check_limit(f"limits.{field}", getattr(scaler.limits, field), n, allow_inf=True)
-        if scaler.robot is not None and scaler.robot.n_dof != n:
-            raise ValueError(f"robot: the model has {scaler.robot.n_dof} joints but the path has {n}")
-        if scaler.robot is None and (scaler.limits.tau is not None or scaler.limits.taud is not None):
-            raise ValueError("robot: torque or torque-rate limits need a robot model (Scaler(robot=...))")
+            _check_limit(f"estimator.limits.{field}", getattr(est.limits, field), n, allow_inf=True)
+        if est.robot is not None and est.robot.n_dof != n:
+            raise ValueError(f"estimator.robot: the model has {est.robot.n_dof} joints but the path has {n}")
+        if est.robot is None and (est.limits.tau is not None or est.limits.taud is not None):
+            raise ValueError("estimator.robot: torque or torque-rate limits need a robot model "
+                             "(BoundsEstimator(robot=...))")
     for field in ("du", "ddu", "dddu"):
-        _check_limit(f"path_limits.{field}", getattr(scaler.path_limits, field), 1, allow_inf=True)
-    if not isinstance(scaler.constraints, tuple):
-        raise TypeError(f"constraints: expected a tuple of constraint sources, got {type(scaler.constraints).__name__}")
-    for i, src in enumerate(scaler.constraints):
+        _check_limit(f"estimator.path_limits.{field}", getattr(est.path_limits, field), 1, allow_inf=True)
+    if not isinstance(est.constraints, tuple):
+        raise TypeError("estimator.constraints: expected a tuple of constraint sources, got "
+                        f"{type(est.constraints).__name__}")
+    for i, src in enumerate(est.constraints):
         missing = [m for m in ("rows", "jerk_rows_at_speed", "needs_terms", "needs_rate") if not hasattr(src, m)]
         if missing:
-            raise TypeError(f"constraints[{i}]: a {type(src).__name__} is no constraint source "
+            raise TypeError(f"estimator.constraints[{i}]: a {type(src).__name__} is no constraint source "
                             f"(js.bounds.Source); it lacks {', '.join(missing)}")
-        if getattr(src, "needs_terms", False) and scaler.robot is None:
-            raise ValueError(f"constraints[{i}]: {type(src).__name__} reads torque terms and needs a robot model")
-    if scaler.tool_limits is not None:
+        if getattr(src, "needs_terms", False) and est.robot is None:
+            raise ValueError(f"estimator.constraints[{i}]: {type(src).__name__} reads torque terms and needs a "
+                             "robot model")
+    if est.tool_limits is not None:
         if path.tool is None:
-            raise ValueError("tool_limits: the path has no tool pose; build it with js.ik_path(...) "
+            raise ValueError("estimator.tool_limits: the path has no tool pose; build it with js.ik_path(...) "
                              "or attach the forward kinematics with js.with_tool(path, robot)")
         for field in ("v", "a", "j"):
-            _check_limit(f"tool_limits.{field}", getattr(scaler.tool_limits, field), 6, allow_inf=True)
-    if scaler.lookahead_points < 0:
-        raise ValueError(f"lookahead_points: must be >= 0, got {scaler.lookahead_points}")
-    curve = scaler.velocity_curve
-    if curve is not None:
-        if np.ndim(curve) < 1 or np.shape(curve)[-1] < 2:
-            raise ValueError(f"velocity_curve: expected at least 2 samples along its last axis, got shape "
-                             f"{np.shape(curve)}; build it with js.with_velocity_curve(scaler, n)")
-        k = scaler.curve_refine
-        if not isinstance(k, int) or k < 1 or (np.shape(curve)[-1] - 1) % k:
-            raise ValueError(f"curve_refine: expected an integer >= 1 that divides the {np.shape(curve)[-1] - 1} "
-                             f"intervals of velocity_curve, got {k!r}")
-        if scaler.lookahead_points == 0:
-            raise ValueError("velocity_curve: only the look-ahead uses it; set lookahead_points > 0")
-        if concrete(curve) and not np.all(np.asarray(curve, float) >= 0):
-            raise ValueError("velocity_curve: R⁺ samples must be >= 0 (NaN or a negative value found)")
-    table = scaler.curve_terms
-    if table is not None:
-        if curve is None:
-            raise ValueError("curve_terms: the plan's speed terms come with its velocity_curve; "
-                             "build both with js.with_velocity_curve(scaler, n)")
-        cells = (np.shape(curve)[-1] - 1) // scaler.curve_refine
-        if np.shape(table.st.a1)[-2] != cells + 1 or not has_speed_terms(scaler):
-            raise ValueError("curve_terms: does not match this scaler's velocity_curve and torque rows (built "
-                             "for another scaler?); build it again with js.with_velocity_curve(scaler, n)")
-    if not concrete((scaler.dt, scaler.psi, scaler.lookahead_horizon, scaler.lookahead_safety, path.u_end)):
+            _check_limit(f"estimator.tool_limits.{field}", getattr(est.tool_limits, field), 6, allow_inf=True)
+    for field in ("points", "curve_points", "refine"):
+        v = getattr(la, field)
+        if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < (1 if field == "refine" else 0):
+            least = "an integer >= 1 (samples per braking cell)" if field == "refine" else "an integer >= 0"
+            raise ValueError(f"estimator.lookahead.{field}: expected {least}, got {v!r}")
+    if la.curve_points == 1:
+        raise ValueError("estimator.lookahead.curve_points: the plan needs at least 2 points (0: none), got 1")
+    if la.curve_points and not la.points:
+        raise ValueError("estimator.lookahead.curve_points: only the look-ahead reads the plan; set "
+                         "estimator.lookahead.points > 0")
+    if not concrete((scaler.dt, est.psi, la.horizon, la.safety, path.u_end)):
         return
     dt = np.asarray(scaler.dt, float)
     if not (np.all(np.isfinite(dt)) and np.all(dt > 0)):
         raise ValueError(f"dt: the control period must be finite and > 0, got {dt}")
-    psi = np.asarray(scaler.psi, float)
+    psi = np.asarray(est.psi, float)
     if not (np.all(np.isfinite(psi)) and np.all(psi > 0) and np.all(psi <= 1)):
-        raise ValueError(f"psi: must be in (0, 1], got {psi}")
-    built = scaler.curve_psi
-    if built is not None and concrete((built,)):
-        if scaler.velocity_curve is None:
-            raise ValueError("curve_psi: the ψ a velocity curve was built for; this scaler has no velocity_curve")
-        b = np.asarray(built, float)
-        if not (np.all(np.isfinite(b)) and np.all(b > 0) and np.all(b <= 1)):
-            raise ValueError(f"curve_psi: must be in (0, 1] (the ψ the plan was built for), got {b}")
-    safety = np.asarray(scaler.lookahead_safety, float)
+        raise ValueError(f"estimator.psi: must be in (0, 1], got {psi}")
+    safety = np.asarray(la.safety, float)
     if not (np.all(safety > 0) and np.all(safety <= 1)):
-        raise ValueError(f"lookahead_safety: must be in (0, 1], got {safety}")
-    if not np.all(np.asarray(scaler.lookahead_horizon, float) > 0):
-        raise ValueError(f"lookahead_horizon: must be > 0, got {scaler.lookahead_horizon}")
+        raise ValueError(f"estimator.lookahead.safety: must be in (0, 1], got {safety}")
+    if not np.all(np.asarray(la.horizon, float) > 0):
+        raise ValueError(f"estimator.lookahead.horizon: must be > 0, got {la.horizon}")
     u_end = np.asarray(path.u_end, float)
     if not (np.all(np.isfinite(u_end)) and np.all(u_end > 0)):
         raise ValueError(f"path: u_end must be finite and > 0, got {u_end}")
@@ -138,9 +130,9 @@ def check_scaler(scaler) -> None:
     if stop.size:
         raise ValueError(f"path: f'(u) = 0 at u = {float(u[stop[0]]):.6g} (a stop point: the scaling of "
                          "u cannot bound the joint motion there); split the path at that point")
-    if scaler.robot is not None:
+    if est.robot is not None:
         with jax.ensure_compile_time_eval():
-            lo, hi = (np.asarray(x) for x in scaler.robot.joint_range())
+            lo, hi = (np.asarray(x) for x in est.robot.joint_range())
         out = (f < lo - 1e-9) | (f > hi + 1e-9)
         if np.any(out):
             k, j = np.argwhere(out)[0]

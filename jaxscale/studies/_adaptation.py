@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..closedloop._simulate import _violation
-from ..scaler import Scaler, Trajectory, scale
+from ..scaler import Scaler, Trajectory, scale, with_estimator
 from ..timelaw import TimeLaw
 
 Array = jax.Array
@@ -60,7 +60,7 @@ def check_cycle(scaler: Scaler, trajectory: Trajectory) -> CycleCheck:
     """
     s = trajectory.samples
     moving = ~s.done
-    lim = scaler.limits
+    lim = scaler.estimator.limits
     ex = jnp.stack([
         _excess(s.dq, lim.qd, moving), _excess(s.ddq, lim.qdd, moving), _excess(s.dddq, lim.qddd, moving),
         *([] if s.extra is None else [_excess(s.extra.tau, lim.tau, moving), _excess(s.extra.dtau, lim.taud, moving)]),
@@ -112,7 +112,7 @@ def adapt_psi(scaler: Scaler, time_law: TimeLaw, n_steps: int, *, psi0: float = 
 
     @jax.jit
     def run(psi):
-        sc = dataclasses.replace(scaler, psi=psi)
+        sc = with_estimator(scaler, psi=psi)
         return check_cycle(sc, scale(sc, time_law, n_steps))
 
     psi, good, bad = float(psi0), None, None

@@ -27,6 +27,7 @@ from ..bounds import Limit
 from ..closedloop import ClosedLoop, Metrics, Sensor, simulate
 from ..dynamics import perturb_robot
 from ..paper import CUTOFF_HZ, LOOKAHEAD_POINTS, paper_scenario, rp_ellipse
+from ..scaler import with_estimator
 from ._sharding import batch_mesh, shard_batch
 
 Range = tuple[float, float]
@@ -117,10 +118,10 @@ def sample_closed_loop(base: ClosedLoop, d: Draws) -> ClosedLoop:
     plant_robot = perturb_robot(true, mass=d.mass, inertia=d.inertia)
     model = perturb_robot(true, damping=d.viscous, coulomb=d.coulomb)
     path = rp_ellipse(0.4 * d.axes[0], 0.8 * d.axes[1])
-    lim = base.scaler.limits
+    lim = base.scaler.estimator.limits
     tau = Limit(lim.tau.lo * d.tau_scale, lim.tau.hi * d.tau_scale)
     limits = lim._replace(tau=tau)
-    scaler = dataclasses.replace(base.scaler, path=path, limits=limits, robot=model)
+    scaler = dataclasses.replace(with_estimator(base.scaler, limits=limits, robot=model), path=path)
     controller = dataclasses.replace(base.controller, model=model)
     plant = dataclasses.replace(base.plant, robot=plant_robot, tau=tau)
     sensor = Sensor(d.noise_std, jnp.where(d.noise_std > 0, CUTOFF_HZ, jnp.inf))

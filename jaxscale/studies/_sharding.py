@@ -63,17 +63,36 @@ def batch_axes(tree: Any, *fields: str) -> Any:
     """A vmap ``in_axes`` prefix for dataclass ``tree``: 0 at ``fields``, None elsewhere.
 
     ``batch_axes(scaler, "path")`` batches a :class:`~jaxscale.Scaler` over stacked paths
-    (:func:`~jaxscale.stack_paths`) and shares its limits, dt and robot.
+    (:func:`~jaxscale.stack_paths`) and shares its estimator and dt; a dotted name reaches
+    into a nested dataclass: ``batch_axes(scaler, "path", "estimator.limits")`` batches the
+    paths and the limits and shares the rest of the estimator.
+
+    Args:
+      tree: a dataclass pytree (a :class:`~jaxscale.Scaler`, a :class:`~jaxscale.ClosedLoop`).
+      *fields: the names of its fields that carry the batch axis (dotted for nested ones).
+    Returns:
+      ``tree`` with 0 or None in place of each data field.
     """
     names = [f.name for f in dataclasses.fields(tree)]
+    nested: dict[str, list[str]] = {}
     for f in fields:
-        if f not in names:
-            raise ValueError(f"fields: {type(tree).__name__} has no field {f!r}")
+        head, _, rest = f.partition(".")
+        if head not in names:
+            raise ValueError(f"fields: {type(tree).__name__} has no field {head!r}")
+        if rest and not dataclasses.is_dataclass(getattr(tree, head)):
+            raise ValueError(f"fields: {f!r}: {type(tree).__name__}.{head} is no dataclass to reach into")
+        nested.setdefault(head, []).append(rest)
     # pytree data fields only: static (meta) fields must keep their values in a prefix tree
     probe = object()
     data = [n for n in names
             if any(x is probe for x in jax.tree.leaves(dataclasses.replace(tree, **{n: probe})))]
-    return dataclasses.replace(tree, **{n: (0 if n in fields else None) for n in data})
+
+    def axis(n):
+        if n not in nested:
+            return None
+        return 0 if "" in nested[n] else batch_axes(getattr(tree, n), *nested[n])
+
+    return dataclasses.replace(tree, **{n: axis(n) for n in data})
 
 
 def _leaf_axes(axes: Any, arg: Any) -> list[int | None]:

@@ -38,6 +38,7 @@ import numpy as np
 import optax
 
 from ..closedloop import ClosedLoop, simulate
+from ..scaler import with_estimator
 from ..timelaw import TimeLaw
 from ._montecarlo import Draws, sample_closed_loop
 
@@ -62,8 +63,8 @@ def apply_params(cl: ClosedLoop, theta: dict) -> ClosedLoop:
     """The closed loop with θ applied (gains, ψ, κ)."""
     ctrl = dataclasses.replace(cl.controller, kp=cl.controller.kp * jnp.exp(theta["log_kp"]),
                                kv=cl.controller.kv * jnp.exp(theta["log_kv"]))
-    scaler = dataclasses.replace(cl.scaler, psi=jax.nn.sigmoid(theta["logit_psi"]),
-                                 feasibility_margin=0.5 * jax.nn.sigmoid(theta["logit_margin"]))
+    scaler = with_estimator(cl.scaler, psi=jax.nn.sigmoid(theta["logit_psi"]),
+                            feasibility_margin=0.5 * jax.nn.sigmoid(theta["logit_margin"]))
     return dataclasses.replace(cl, controller=ctrl, scaler=scaler)
 
 
@@ -71,8 +72,9 @@ def objective(theta: dict, base: ClosedLoop, law: TimeLaw, draws: Draws, n_steps
               weights: Weights | None = None) -> jax.Array:
     """J(θ) over the batch ``draws`` (see the module docstring)."""
     weights = Weights() if weights is None else weights
-    tau_hi = jnp.maximum(jnp.abs(base.scaler.limits.tau.lo), jnp.abs(base.scaler.limits.tau.hi))
-    rate = base.scaler.limits.taud
+    lim = base.scaler.estimator.limits
+    tau_hi = jnp.maximum(jnp.abs(lim.tau.lo), jnp.abs(lim.tau.hi))
+    rate = lim.taud
     taud_hi = None if rate is None else jnp.maximum(jnp.abs(rate.lo), jnp.abs(rate.hi))
 
     def one(d: Draws) -> jax.Array:

@@ -67,7 +67,7 @@ SPREAD = {"panda7": 0.5, "rp": 0.4}
 MAX_RECORDS = 200  # failing cases kept (inputs and excesses) per robot
 
 
-CURVE = 512  # points of the scaler's velocity curve (js.with_velocity_curve; 0: none); --curve
+CURVE = 512  # points of the scaler's plan (js.Lookahead.curve_points; 0: none); --curve
 
 
 # The horizon in periods; the median traversal takes 2–2.5 s. RP: 12 s, since 2 of the 254 016
@@ -149,9 +149,7 @@ def make_case(robot: js.Robot, c: dict, curve: int = CURVE) -> tuple[js.Scaler, 
     ``curve`` > 0, the path's plan; traceable, so a chunk of cases is built under ``vmap``."""
     path = js.Path(_spline_fn, {"waypoints": c["w"], "second": c["m"]}, jnp.asarray(1.0))
     lim = js.JointLimits(**{k: js.Limit(lo, hi) for k, (lo, hi) in c["lims"].items()})
-    sc = js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16)
-    if curve:
-        sc = js.with_velocity_curve(sc, curve)
+    sc = js.Scaler(path, js.BoundsEstimator(lim, robot=robot, lookahead=js.Lookahead(16, curve_points=curve)), dt=DT)
     law = js.TimeLaw(jnp.asarray([-1e30, 0.0]), jnp.stack([jnp.stack([c["u0"], 0.0 * c["v"]]),
                                                            jnp.stack([c["u0"], c["v"]])]))
     return sc, law, c["u0"]
@@ -164,8 +162,8 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE):
     ``n_steps``); under ``vmap`` a chunk runs until its last case is done.
     """
     sc, law, u0 = make_case(robot, c, curve)
-    lim = sc.limits
-    state = js.scaler_init(sc, u0)
+    lim = sc.estimator.limits
+    state, plan = js.scaler.without_plan(js.scaler_init(sc, u0))  # the plan: a constant of the loop
     u_end = sc.path.u_end
     n = c["w"].shape[-1]
     zero_q = jnp.zeros(n, u0.dtype)
@@ -179,7 +177,8 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE):
 
     def body(carry):
         k, st, hist, acc, probe, done = carry
-        nxt, s = js.scaler_step(sc, st, js.reference_at(law, st.t, u_end))
+        nxt, s = js.scaler_step(sc, js.scaler.with_plan(st, plan), js.reference_at(law, st.t, u_end))
+        nxt = js.scaler.without_plan(nxt)[0]
         q0, q1, q2 = hist  # q_{k−1}, q_{k−2}, q_{k−3}
         q = s.q
         e = jnp.stack([

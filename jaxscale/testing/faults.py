@@ -44,7 +44,7 @@ def simulate_rows(rows: list[tuple[str, float]], start: int = 2200, n_steps: int
     leaf with a leading axis over the rows, as NumPy arrays."""
     cl, law, n = js.paper.paper_scenario("full")
     n = n if n_steps is None else n_steps
-    n_dof = cl.scaler.robot.n_dof
+    n_dof = cl.scaler.estimator.robot.n_dof
     runs = [fault_of(k, s, start, n_dof) for k, s in rows]
     faults = jax.tree.map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *[f for f, _ in runs])
     factor = jnp.asarray([a for _, a in runs])

@@ -1,5 +1,5 @@
 """A speed-reduction request at a random period: the property suite's random cases, ψ lowered
-online (``Scaler.psi`` replaced at one period, as a safety controller's reduced-speed request
+online (``BoundsEstimator.psi`` replaced at one period, as a safety controller's reduced-speed request
 does), and every sample re-checked outside jaxscale.
 
 Each case: a random spline, random limits, a constant-speed reference and a start point
@@ -19,7 +19,6 @@ runs it at a small size.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import jax
@@ -38,13 +37,14 @@ TOL = 1e-9  # relative: a joint velocity beyond ψ'·limit by more than this is 
 def _scaled_run(robot, c, n_steps: int, curve: int):
     """One case's whole trajectory with ψ lowered to c["psi"] from period c["k"] on."""
     sc, law, u0 = cases.make_case(robot, c, curve)
-    state = js.scaler_init(sc, u0)
+    state, plan = js.scaler.without_plan(js.scaler_init(sc, u0))  # the plan: a constant of the loop
     u_end = sc.path.u_end
     psi_new = c["psi"].astype(u0.dtype)
 
     def body(st, k):
-        sc_k = dataclasses.replace(sc, psi=jnp.where(k >= c["k"], psi_new, jnp.ones_like(psi_new)))
-        return js.scaler_step(sc_k, st, js.reference_at(law, st.t, u_end))
+        sc_k = js.scaler.with_estimator(sc, psi=jnp.where(k >= c["k"], psi_new, jnp.ones_like(psi_new)))
+        nxt, sample = js.scaler_step(sc_k, js.scaler.with_plan(st, plan), js.reference_at(law, st.t, u_end))
+        return js.scaler.without_plan(nxt)[0], sample
 
     _, samples = lax.scan(body, state, jnp.arange(n_steps))
     return samples

@@ -169,16 +169,15 @@ def run_toppra(path: js.Path, prob: dict, which: str, grid: int):
 SAFETY = 1.0
 
 
-CURVE = 512  # points of the velocity curve (js.with_velocity_curve), as in the property suite; 0: none
+CURVE = 512  # points of the path's plan (js.Lookahead.curve_points), as in the property suite; 0: none
 
 
 def make_scaler(path, prob, which, margin):
-    """One path's scaler (its velocity curve built here: call it per path, inside vmap for a batch)."""
+    """One path's scaler (its plan is built by js.scaler_init: inside vmap for a batch)."""
     lim = subset(prob["limits"], which)
     robot = prob["robot"] if lim.tau is not None else None
-    sc = js.Scaler(path, lim, dt=DT, robot=robot, lookahead_points=16, lookahead_safety=SAFETY,
-                   feasibility_margin=margin)
-    return js.with_velocity_curve(sc, CURVE) if CURVE else sc
+    la = js.Lookahead(16, safety=SAFETY, curve_points=CURVE)
+    return js.Scaler(path, js.BoundsEstimator(lim, robot=robot, feasibility_margin=margin, lookahead=la), dt=DT)
 
 
 def run_jaxscale(path, prob, which, n_steps, margin):

@@ -38,8 +38,8 @@ def test_torque_rows_hold_for_every_friction_in_the_band():
 
     robot = js.load_robot("rp", friction_band=0.3)
     lim = js.JointLimits(tau=js.limit([-20.0, -15.0], [18.0, 20.0]))
-    sc = js.Scaler(js.paper.rp_ellipse(), lim, robot=robot, predictive=False, feasibility_margin=-1.0,
-                   jerk_margin=-1.0)
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(lim, robot=robot, predictive=False, feasibility_margin=-1.0, jerk_margin=-1.0))
     m = js.mj_model("rp")
     d = mujoco.MjData(m)
     v2, eps = np.asarray(robot.coulomb), float(robot.eps)

@@ -19,7 +19,7 @@ def test_power_rows_are_the_model_torque_times_the_joint_velocity():
     """c·ü + d of each row equals τ_j·q̇_j, τ by the robot's inverse dynamics at
     (f, f'u̇, f''u̇² + f'ü), at random points, speeds and accelerations."""
     src = js.bounds.JointPowerSource(js.limit(-P_MAX, P_MAX))
-    sc = js.Scaler(js.paper.rp_ellipse(), js.JointLimits(), robot=RP, constraints=(src,))
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(js.JointLimits(), robot=RP, constraints=(src,)))
     rng = np.random.default_rng(2)
     for u, du, ddu in rng.uniform([0.0, 0.1, -3.0], [6.0, 1.5, 3.0], (8, 3)):
         u, du, ddu = jnp.asarray(u), jnp.asarray(du), jnp.asarray(ddu)
@@ -39,8 +39,9 @@ def test_a_scaled_trajectory_keeps_the_power_limit():
     lim = js.JointLimits(qd=js.limit([-2.5, -2.5], [2.5, 2.5]), qdd=js.limit([-30.0, -30.0], [30.0, 30.0]),
                          qddd=js.limit([-600.0, -600.0], [600.0, 600.0]))
     law = js.constant_speed(1.5)
-    free = js.Scaler(js.paper.rp_ellipse(), lim, robot=RP)
-    limited = js.Scaler(js.paper.rp_ellipse(), lim, robot=RP, constraints=(src,), lookahead_points=8)
+    free = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(lim, robot=RP))
+    limited = js.Scaler(js.paper.rp_ellipse(),
+                        js.BoundsEstimator(lim, robot=RP, constraints=(src,), lookahead=js.Lookahead(8)))
     run = jax.jit(js.scale, static_argnums=2)
     n = 6000
     m = js.mj_model("rp")
@@ -72,6 +73,8 @@ def test_a_scaled_trajectory_keeps_the_power_limit():
 def test_a_power_source_needs_a_robot():
     src = js.bounds.JointPowerSource(js.limit(-P_MAX, P_MAX))
     with pytest.raises(ValueError, match="constraints\\[0\\]: JointPowerSource reads torque terms"):
-        js.scale(js.Scaler(js.paper.rp_ellipse(), js.JointLimits(), constraints=(src,)), js.constant_speed(1.0), 10)
+        js.scale(js.Scaler(js.paper.rp_ellipse(),
+                           js.BoundsEstimator(js.JointLimits(), constraints=(src,))), js.constant_speed(1.0), 10)
     with pytest.raises(TypeError, match="constraints\\[0\\]: a str is no constraint source"):
-        js.scale(js.Scaler(js.paper.rp_ellipse(), js.JointLimits(), constraints=("power",)), js.constant_speed(1.0), 10)
+        js.scale(js.Scaler(js.paper.rp_ellipse(),
+                           js.BoundsEstimator(js.JointLimits(), constraints=("power",))), js.constant_speed(1.0), 10)

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import check_limits_by_finite_differences
+from helpers import check_limits_by_finite_differences, planning
 
 import jaxscale as js
 
@@ -64,7 +64,7 @@ def test_feasibility_bound_without_velocity_rows_is_exact_to_its_precision():
 
     robot = js.perturb_robot(js.load_robot("rp"), damping=0.0, coulomb=0.0)
     tau = js.limit([-20.0, -20.0], [20.0, 20.0])
-    sc = js.Scaler(js.paper.rp_ellipse(), js.JointLimits(tau=tau), robot=robot)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(js.JointLimits(tau=tau), robot=robot))
     u = np.linspace(0.0, float(sc.path.u_end), 13)[:-1] + 0.01
 
     def bound(u):
@@ -96,7 +96,7 @@ def test_feasibility_bound_without_velocity_rows_is_exact_to_its_precision():
             return np.max(np.minimum(e1, e2)), np.min(np.maximum(e1, e2))
 
         s_lo, s_hi = interval(0.0)
-        margin = sc.feasibility_margin * max(min(-s_lo, s_hi), 0.0)
+        margin = sc.estimator.feasibility_margin * max(min(-s_lo, s_hi), 0.0)
         a_, b_ = 0.0, 1e10
         for _ in range(200):
             mid = 0.5 * (a_ + b_)
@@ -160,31 +160,32 @@ def test_velocity_curve_is_the_velocity_bound_on_its_grid():
     """Kinematic velocity rows only (feasibility off): R⁺(u) = min_i q̇ᵢ⁺/|f'ᵢ(u)|, with f'
     from central differences of the path function — an independent reference — at the
     (n − 1)·refine + 1 samples."""
-    sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), feasibility_margin=-1.0, jerk_margin=-1.0)
-    with_curve = js.with_velocity_curve(sc, 301, refine=4)
-    curve = np.asarray(with_curve.velocity_curve)
-    assert curve.shape == (1201,) and with_curve.curve_refine == 4
+    sc = js.Scaler(BUMP,
+                   js.BoundsEstimator(js.JointLimits(qd=BUMP_LIMITS.qd), feasibility_margin=-1.0, jerk_margin=-1.0))
+    planned = planning(sc, 301, refine=4)
+    curve = np.asarray(js.bounds.build_plan(planned).curve)
+    assert curve.shape == (1201,)
     u = np.linspace(0.0, 1.0, 1201)
     h = 1e-7  # truncation error ~h²·f'''/6 ~ 1e-7 relative at the dip, rounding ~1e-9
     q = lambda x: np.asarray(_bump(jnp.asarray(x), BUMP.params))  # noqa: E731
     f1 = (q(u + h) - q(u - h)) / (2 * h)  # (2, 1201)
     np.testing.assert_allclose(curve, np.min(1.0 / np.abs(f1), axis=0), rtol=1e-6)
     assert curve.min() < 0.15 and curve.max() > 0.99  # the dip: f'₁ up to 1 + 0.005/0.0005
-    with pytest.raises(ValueError, match="n:"):
-        js.with_velocity_curve(sc, 1)
+    with pytest.raises(ValueError, match="curve_points"):
+        js.bounds.build_plan(planning(sc, 1))
     with pytest.raises(ValueError, match="refine"):
-        js.with_velocity_curve(sc, 8, refine=0)
+        js.bounds.build_plan(planning(sc, 8, refine=0))
 
     # differentiable: R⁺ ∝ the velocity limits here, so d Σ R⁺ / d(scale) = Σ R⁺ at scale 1
     def total(k):
         lim = js.JointLimits(qd=js.Limit(BUMP_LIMITS.qd.lo * k, BUMP_LIMITS.qd.hi * k))
-        return jnp.sum(js.with_velocity_curve(dataclasses.replace(sc, limits=lim), 301, refine=4).velocity_curve)
+        return jnp.sum(js.bounds.build_plan(js.scaler.with_estimator(planned, limits=lim)).curve)
 
     assert float(jax.grad(total)(1.0)) == pytest.approx(float(curve.sum()), rel=1e-10)
 
 
 def test_plan_table_gives_the_speed_terms_between_its_samples():
-    """The look-ahead's speed terms read from the plan (``curve_terms``) against the speed
+    """The look-ahead's speed terms read from the plan (``Plan.terms``) against the speed
     terms evaluated at the point (two inverse dynamics and their jvp), on a spline with
     three knots, RP with torque and torque-rate rows: exact at the cells' ends; between
     them within linear interpolation's error over one of 127 cells (~cell²/8 times the
@@ -193,13 +194,15 @@ def test_plan_table_gives_the_speed_terms_between_its_samples():
     from jaxscale.bounds import _curve, _sources
 
     wp = np.asarray(js.paper.rp_ellipse()(0.0)) + np.random.default_rng(5).uniform(-0.4, 0.4, (5, 2))
-    sc = js.Scaler(js.spline_path(wp), js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead_points=6)
-    sc = js.with_velocity_curve(sc, 128, refine=2)
-    assert sc.curve_terms.mass.shape == (128, 2, 2)
+    sc = js.Scaler(js.spline_path(wp),
+                   js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead=js.Lookahead(6)))
+    sc = planning(sc, 128, refine=2)
+    plan = js.bounds.build_plan(sc)
+    assert plan.terms.mass.shape == (128, 2, 2)
 
     def both(u):
         d = js.path_derivatives(sc.path, u)
-        return _curve.table_terms(sc, u, d), _sources.speed_terms_of(sc, d)
+        return _curve.table_terms(sc, plan, u, d), _sources.speed_terms_of(sc, d)
 
     ends = jnp.linspace(0.0, 1.0, 128)
     got, want = jax.jit(jax.vmap(both))(ends)
@@ -219,13 +222,14 @@ def test_plan_table_is_differentiable_in_the_model():
     from jaxscale.bounds import _curve
 
     wp = np.asarray(js.paper.rp_ellipse()(0.0)) + np.random.default_rng(5).uniform(-0.4, 0.4, (5, 2))
-    base = js.Scaler(js.spline_path(wp), js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead_points=6)
+    base = js.Scaler(js.spline_path(wp),
+                     js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead=js.Lookahead(6)))
     u = jnp.asarray(0.4321)
 
     def terms(k):
-        sc = dataclasses.replace(base, robot=js.perturb_robot(base.robot, mass=k))
-        sc = js.with_velocity_curve(sc, 16, refine=1)
-        st = _curve.table_terms(sc, u, js.path_derivatives(sc.path, u))
+        sc = js.scaler.with_estimator(base, robot=js.perturb_robot(base.estimator.robot, mass=k))
+        sc = planning(sc, 16, refine=1)
+        st = _curve.table_terms(sc, js.bounds.build_plan(sc), u, js.path_derivatives(sc.path, u))
         return jnp.concatenate([st.a1, st.b, st.da1, st.db])
 
     g = jax.jacfwd(terms)(1.0)
@@ -233,6 +237,14 @@ def test_plan_table_is_differentiable_in_the_model():
     fd = (terms(1.0 + h) - terms(1.0 - h)) / (2 * h)
     assert np.max(np.abs(g)) > 0.1  # the masses move these terms
     np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-8)
+
+
+def sampled_plan(c, n_cells: int, k: int):
+    """A scaler on BUMP whose look-ahead reads a plan of ``n_cells`` cells of ``k`` samples,
+    and a plan holding the samples ``c`` (not built from the scaler)."""
+    la = js.Lookahead(4, curve_points=n_cells + 1, refine=k)
+    sc = js.Scaler(BUMP, js.BoundsEstimator(js.JointLimits(qd=BUMP_LIMITS.qd), lookahead=la))
+    return sc, js.bounds.Plan(jnp.asarray(c), None, jnp.asarray(1.0))
 
 
 def _brute_targets(c, n_cells, u_next, u_last):
@@ -258,11 +270,11 @@ def test_curve_targets_are_the_least_sampled_bound_ahead_in_each_cell():
     rng = np.random.default_rng(3)
     n_cells, k = 12, 5
     c = rng.uniform(0.1, 2.0, n_cells * k + 1)
-    sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), lookahead_points=4, velocity_curve=jnp.asarray(c),
-                   curve_refine=k)
+    sc, plan = sampled_plan(c, n_cells, k)
     for u_next in rng.uniform(0.0, 1.0, 6):
         u_last = min(u_next + 0.3, 1.0)
-        pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
+        pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, plan, jnp.asarray(u_next),
+                                                                    jnp.asarray(u_last)))
         assert val.shape == (n_cells,) and np.array_equal(auth, pos)  # a grid this small: no window
         for j, (p_ref, v_ref, on_ref) in enumerate(_brute_targets(c, n_cells, u_next, u_last)):
             assert val[j] == pytest.approx(v_ref, rel=1e-12), (u_next, j)
@@ -284,12 +296,12 @@ def test_curve_targets_beyond_the_window_are_grouped_conservatively():
     rng = np.random.default_rng(5)
     n_cells, k = 300, 2
     c = rng.uniform(0.1, 2.0, n_cells * k + 1)
-    sc = js.Scaler(BUMP, js.JointLimits(qd=BUMP_LIMITS.qd), lookahead_points=4, velocity_curve=jnp.asarray(c),
-                   curve_refine=k)
+    sc, plan = sampled_plan(c, n_cells, k)
     cell_w = 1.0 / n_cells
     cases = [(0.1, 0.3), (0.1, 0.1 + 100 * cell_w), (0.2, 0.95), (0.0, 1.0), (0.7, 1.0), (0.55, 0.99)]
     for u_next, u_last in cases:
-        pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, jnp.asarray(u_next), jnp.asarray(u_last)))
+        pos, auth, val, on = (np.asarray(x) for x in _curve_targets(sc, plan, jnp.asarray(u_next),
+                                                                    jnp.asarray(u_last)))
         assert val.shape == (_CURVE_WINDOW + -(-n_cells // _CURVE_BLOCK),)
         ref = _brute_targets(c, n_cells, u_next, u_last)
         j = min(int(u_next * n_cells), n_cells - 1)
@@ -310,7 +322,7 @@ def test_curve_targets_beyond_the_window_are_grouped_conservatively():
                 assert auth[i_b] == pytest.approx(max(r[1] for r in members), abs=1e-12)
         fits = s + _CURVE_WINDOW >= n_cells or u_last < (s + _CURVE_WINDOW) * cell_w  # no cell starts beyond
         assert fits == (not on[_CURVE_WINDOW:].any()), (u_next, u_last)
-    assert np.asarray(_curve_targets(sc, jnp.asarray(0.2), jnp.asarray(0.95))[3])[_CURVE_WINDOW:].sum() >= 10
+    assert np.asarray(_curve_targets(sc, plan, jnp.asarray(0.2), jnp.asarray(0.95))[3])[_CURVE_WINDOW:].sum() >= 10
 
 
 @pytest.mark.slow  # ~100 s; the recorded property cases in CI run with the velocity curve
@@ -322,13 +334,13 @@ def test_velocity_curve_lets_the_lookahead_brake_for_a_narrow_dip():
     (measured: 2.998 both). With 8 samples per cell (the default) every limit is met,
     re-checked by finite differences of the sampled q; so too for the same dip five times
     wider."""
-    sc = js.Scaler(NARROW_BUMP, BUMP_LIMITS, dt=1e-3, lookahead_points=16)
+    sc = js.Scaler(NARROW_BUMP, js.BoundsEstimator(BUMP_LIMITS, lookahead=js.Lookahead(16)), dt=1e-3)
     law = js.constant_speed(0.9)
-    tr = scale_jit(js.with_velocity_curve(sc, 512, refine=1), law, 3000)
+    tr = scale_jit(planning(sc, 512, refine=1), law, 3000)
     dq = np.diff(np.asarray(tr.samples.q)[:, 0]) / 1e-3
     assert np.max(dq) > 1.5, np.max(dq)  # one sample per cell: far over the limit of 1
     for path in (NARROW_BUMP, BUMP):
-        tr = scale_jit(js.with_velocity_curve(dataclasses.replace(sc, path=path), 512), law, 3000)
+        tr = scale_jit(planning(dataclasses.replace(sc, path=path), 512), law, 3000)
         s = tr.samples
         assert bool(s.done[-1]) and not bool(tr.any_empty)
         n = int(np.argmax(np.asarray(s.done))) + 1
@@ -350,7 +362,7 @@ def test_lookahead_anticipation_does_not_block_braking_behind_the_next_sample():
                          qddd=js.limit([-1e5, -1e5], [1e5, 1e5]))
 
     def bounds(points):
-        sc = js.Scaler(path, lim, dt=1e-3, lookahead_points=points)
+        sc = js.Scaler(path, js.BoundsEstimator(lim, lookahead=js.Lookahead(points)), dt=1e-3)
         return jax.jit(jax.vmap(lambda du, ddu: js.estimate_bounds(sc, jnp.asarray(0.3), du, ddu)[0].bounds))(
             jnp.asarray([0.5, 0.5, 1.0]), jnp.asarray([0.0, -1.0, -2.0]))
 

@@ -17,8 +17,8 @@ N_STATES = 24
 
 def _scaler(curve: bool):
     path = js.spline_path(np.asarray(js.paper.rp_ellipse()(0.0)) + np.random.default_rng(5).uniform(-0.4, 0.4, (5, 2)))
-    sc = js.Scaler(path, js.paper.rp_limits(), dt=1e-3, robot=js.load_robot("rp"), lookahead_points=6)
-    return js.with_velocity_curve(sc, 16) if curve else sc
+    la = js.Lookahead(6, curve_points=16 if curve else 0)
+    return js.Scaler(path, js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead=la), dt=1e-3)
 
 
 def _states(seed=0):
@@ -29,7 +29,8 @@ def _states(seed=0):
 
 def _entry(sc, u, du, ddu):
     """The point, the report as the look-ahead receives it, and its state record."""
-    pt = _point.point(sc, u, du, ddu, watch=jnp.asarray(jnp.inf))
+    plan = js.bounds.build_plan(sc) if sc.estimator.lookahead.curve_points else None
+    pt = _point.point(sc, u, du, ddu, watch=jnp.asarray(jnp.inf), plan=plan)
     report = _feasibility.feasibility(sc, pt, _authority.jerk_authority(sc, pt, rows(sc, pt)))
     u_next = u + sc.dt * du + 0.5 * sc.dt**2 * ddu
     s = _lookahead._State(u, du, ddu, jnp.maximum(ddu, 0.0), jnp.maximum(du, 0.0), u_next,
@@ -57,7 +58,7 @@ def phases():
         v, s_lo, acc = _lookahead.cap_search(sc, s, report.bounds, ramp, pv)
         rep2 = _lookahead.anticipation(sc, pt, s, rep1, ramp, pv, s_lo, acc)
         return dict(report=report, ramp=ramp, rep1=rep1, pv_u=pv.u, pv_w=pv.w, pv_delta=pv.delta, v=v,
-                    rep2=rep2, wb=wb)
+                    rep2=rep2, wb=wb, curve=pt.plan.curve)
 
     return sc, _states(), run(*_states())
 
@@ -72,7 +73,7 @@ def test_ramp_plan_is_the_jerk_limited_ramp_with_the_least_authority(phases):
     assert np.all(lo1[pos] <= 0.1 * np.asarray(rep0.bounds.dddu_min)[pos] + 1e-12)
     np.testing.assert_array_equal(lo1[~pos], lo0[~pos])
     # duration, distance and peak speed of the ramp ü → 0 with that jerk (times the safety)
-    J = np.maximum(float(sc.lookahead_safety) * -lo1, 1e-6)
+    J = np.maximum(float(sc.estimator.lookahead.safety) * -lo1, 1e-6)
     a, v = np.maximum(np.asarray(ddu), 0.0), np.maximum(np.asarray(du), 0.0)
     t = a / J
     np.testing.assert_allclose(r.t, t, rtol=1e-12)
@@ -84,18 +85,20 @@ def test_ramp_plan_is_the_jerk_limited_ramp_with_the_least_authority(phases):
 def test_preview_points_and_their_velocity_bound(phases):
     sc, (u, du, ddu), out = phases
     ui, w, r = np.asarray(out["pv_u"]), np.asarray(out["pv_w"]), out["ramp"]
-    n = sc.lookahead_points
+    n = sc.estimator.lookahead.points
     assert ui.shape == (N_STATES, n + 1)
     assert np.all(np.diff(ui, axis=1) >= 0)
     u_end = float(sc.path.u_end)
     frac = (np.arange(n + 1) / n) ** 2
+    horizon = float(sc.estimator.lookahead.horizon)
     expect = np.minimum(np.asarray(u)[:, None] + np.asarray(r.s)[:, None]
-                        + np.maximum(np.asarray(du), 1e-3)[:, None] * float(sc.lookahead_horizon) * frac, u_end)
+                        + np.maximum(np.asarray(du), 1e-3)[:, None] * horizon * frac, u_end)
     np.testing.assert_allclose(ui, expect, rtol=1e-12)
     past = ui >= u_end
     assert np.all(w[past] == 0.0)
     # read from the plan: the lesser of the two curve samples around each point
-    c = np.asarray(sc.velocity_curve)
+    c = np.asarray(out["curve"])[0]  # the plan the phases read (built in the same program)
+    np.testing.assert_allclose(c, js.bounds.build_plan(sc).curve, rtol=1e-12)  # as built on its own
     x = ui * (c.size - 1) / u_end
     j = np.clip(np.floor(x), 0, c.size - 2).astype(int)
     np.testing.assert_array_equal(w[~past], np.maximum(np.minimum(c[j], c[j + 1]), 0.0)[~past])

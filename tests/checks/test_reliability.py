@@ -41,50 +41,82 @@ def test_nan_in_limits_and_lower_above_upper():
     raises(ValueError, "limit", js.limit, [2.0, 0.0], [1.0, 1.0])
     # a raw Limit bypassing js.limit is caught when the scaler is used
     bad = LIM._replace(qdd=js.Limit(jnp.asarray([-5.0, np.nan]), jnp.asarray([5.0, 5.0])))
-    raises(ValueError, "limits.qdd", js.scale, js.Scaler(PATH, bad), LAW, 10)
+    raises(ValueError, "limits.qdd", js.scale, js.Scaler(PATH, js.BoundsEstimator(bad)), LAW, 10)
     crossed = LIM._replace(qd=js.Limit(jnp.asarray([1.0, -1.0]), jnp.asarray([-1.0, 1.0])))
-    raises(ValueError, "limits.qd", js.scale, js.Scaler(PATH, crossed), LAW, 10)
+    raises(ValueError, "limits.qd", js.scale, js.Scaler(PATH, js.BoundsEstimator(crossed)), LAW, 10)
 
 
 def test_limit_with_the_wrong_joint_count():
     bad = LIM._replace(qd=js.limit([-1, -1, -1], [1, 1, 1]))
-    raises(ValueError, "limits.qd", js.scale, js.Scaler(PATH, bad), LAW, 10)
+    raises(ValueError, "limits.qd", js.scale, js.Scaler(PATH, js.BoundsEstimator(bad)), LAW, 10)
 
 
 def test_robot_joint_count_does_not_match_the_path():
     panda = js.load_robot("panda7")
-    raises(ValueError, "robot", js.scale, js.Scaler(PATH, LIM, robot=panda), LAW, 10)
+    raises(ValueError, "robot", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM, robot=panda)), LAW, 10)
 
 
 def test_torque_limits_without_a_robot():
     lim = LIM._replace(tau=js.limit([-1, -1], [1, 1]))
-    raises(ValueError, "robot", js.scale, js.Scaler(PATH, lim), LAW, 10)
+    raises(ValueError, "robot", js.scale, js.Scaler(PATH, js.BoundsEstimator(lim)), LAW, 10)
 
 
 @pytest.mark.parametrize("dt", [0.0, -1e-3, np.nan, np.inf])
 def test_bad_control_period(dt):
-    raises(ValueError, "dt", js.scale, js.Scaler(PATH, LIM, dt=dt), LAW, 10)
-    raises(ValueError, "dt", js.compile_step, js.Scaler(PATH, LIM, dt=dt))
+    raises(ValueError, "dt", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM), dt=dt), LAW, 10)
+    raises(ValueError, "dt", js.compile_step, js.Scaler(PATH, js.BoundsEstimator(LIM), dt=dt))
 
 
 def test_bad_scaler_parameters():
-    raises(ValueError, "psi", js.scale, js.Scaler(PATH, LIM, psi=1.5), LAW, 10)
-    raises(ValueError, "lookahead_safety", js.scale, js.Scaler(PATH, LIM, lookahead_safety=0.0), LAW, 10)
-    raises(ValueError, "n_steps", js.scale, js.Scaler(PATH, LIM), LAW, 0)
+    raises(ValueError, "psi", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM, psi=1.5)), LAW, 10)
+    unsafe = js.BoundsEstimator(LIM, lookahead=js.Lookahead(safety=0.0))
+    raises(ValueError, "estimator.lookahead.safety", js.scale, js.Scaler(PATH, unsafe), LAW, 10)
+    raises(ValueError, "n_steps", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM)), LAW, 0)
+    # the configuration's parts in the wrong places: a type error naming the part
+    raises(TypeError, "estimator", js.scale, js.Scaler(PATH, LIM), LAW, 10)
+    raises(TypeError, "estimator.lookahead", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM, lookahead=16)), LAW, 10)
+    raises(TypeError, "scaler", js.scale, PATH, LAW, 10)
 
 
-def test_bad_velocity_curve():
-    sc = js.Scaler(PATH, LIM, lookahead_points=4)
-    raises(ValueError, "n", js.with_velocity_curve, sc, 1)
-    raises(ValueError, "refine", js.with_velocity_curve, sc, 8, 0)
-    uneven = dataclasses.replace(sc, velocity_curve=jnp.ones(4), curve_refine=2)  # 3 intervals
-    raises(ValueError, "curve_refine", js.scale, uneven, LAW, 10)
-    batch = js.Scaler(js.stack_paths([PATH, PATH]), LIM, lookahead_points=4)
-    raises(ValueError, "inside jax.vmap", js.with_velocity_curve, batch, 8)
-    for bad in (jnp.ones(1), jnp.asarray([1.0, np.nan, 1.0]), -jnp.ones(4)):
-        raises(ValueError, "velocity_curve", js.scale, dataclasses.replace(sc, velocity_curve=bad), LAW, 10)
-    no_lookahead = dataclasses.replace(sc, lookahead_points=0, velocity_curve=jnp.ones(4))
-    raises(ValueError, "velocity_curve", js.scale, no_lookahead, LAW, 10)
+def _planned(points=4, curve_points=8, refine=2):
+    return js.Scaler(PATH, js.BoundsEstimator(LIM, lookahead=js.Lookahead(points, curve_points=curve_points,
+                                                                          refine=refine)))
+
+
+def test_bad_lookahead_plan_settings():
+    raises(ValueError, "curve_points", js.scale, _planned(curve_points=1), LAW, 10)
+    raises(ValueError, "curve_points", js.scale, _planned(curve_points=-2), LAW, 10)
+    raises(ValueError, "refine", js.scale, _planned(refine=0), LAW, 10)
+    raises(ValueError, "lookahead.points", js.scale, _planned(points=-1), LAW, 10)
+    raises(ValueError, "estimator.lookahead.points > 0", js.scale, _planned(points=0), LAW, 10)
+    raises(ValueError, "curve_points", js.bounds.build_plan, _planned(curve_points=1))
+    batch = js.Scaler(js.stack_paths([PATH, PATH]), _planned().estimator)
+    raises(ValueError, "inside jax.vmap", js.scaler_init, batch)
+
+
+def test_a_state_whose_plan_is_not_the_scalers():
+    """The plan lives in the state: a state started for another scaler (another plan shape,
+    no plan, a plan where none is read, damaged values) is a ValueError naming
+    ``state.lookahead.plan``, from the step and from the compiled step."""
+    sc, other = _planned(), _planned(curve_points=9)
+    ref = js.reference_at(LAW, jnp.asarray(0.0), 1.0)
+    state = js.scaler_init(sc)
+    js.scaler_step(sc, state, ref)  # its own state: fine
+    plain = js.Scaler(PATH, js.BoundsEstimator(LIM, lookahead=js.Lookahead(4)))
+    for scaler, st in ((other, state), (sc, js.scaler_init(plain)), (plain, state)):
+        raises(ValueError, "state.lookahead.plan", js.scaler_step, scaler, st, ref)
+        raises(ValueError, "state.lookahead.plan", js.compile_step, scaler, st)
+    plan = state.lookahead.plan
+    for bad in (plan._replace(curve=plan.curve.at[3].set(np.nan)), plan._replace(curve=-plan.curve)):
+        raises(ValueError, "state.lookahead.plan", js.scaler_step, sc, js.scaler.with_plan(state, bad), ref)
+    raises(ValueError, "state.lookahead.plan.psi", js.scaler_step, sc,
+           js.scaler.with_plan(state, plan._replace(psi=jnp.asarray(0.0))), ref)
+    step = js.compile_step(sc, state)
+    nxt, _ = step(state, ref)
+    assert nxt.lookahead.plan is plan  # the compiled step hands the plan it holds back
+    step(js.scaler_init(sc), ref)  # a fresh state of the same scaler: an equal plan, accepted
+    raises(ValueError, "state.lookahead.plan", step, js.scaler.with_plan(state, plan._replace(curve=plan.curve * 0.5)),
+           ref)
 
 
 def test_mjcf_that_does_not_parse_or_has_unsupported_joints(tmp_path):
@@ -99,19 +131,20 @@ def test_mjcf_that_does_not_parse_or_has_unsupported_joints(tmp_path):
 def test_path_with_a_stop_point():
     # f(u) = (u − 0.5)³ (1, 1): f'(0.5) = 0, where no bound on u̇ limits the joint motion
     stop = js.Path(lambda u, p: p * (u - 0.5) ** 3, jnp.ones(2), 1.0)
-    raises(ValueError, "path", js.scale, js.Scaler(stop, LIM), LAW, 10)
+    raises(ValueError, "path", js.scale, js.Scaler(stop, js.BoundsEstimator(LIM)), LAW, 10)
 
 
 def test_path_leaving_the_joint_range():
     home = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
     wp = np.stack([home, home + 0.1, home + np.array([0, 0, 0, 2.0, 0, 0, 0])])  # joint 3 above −0.0698
     raises(ValueError, "joint range of joint 3", js.scale,
-           js.Scaler(js.spline_path(wp), js.paper.panda_limits(), robot=js.load_robot("panda7")), LAW, 10)
+           js.Scaler(js.spline_path(wp),
+                     js.BoundsEstimator(js.paper.panda_limits(), robot=js.load_robot("panda7"))), LAW, 10)
 
 
 def test_nan_in_path_parameters():
     bad = js.Path(PATH.fn, jax.tree.map(lambda x: x.at[..., 0].set(np.nan) if x.ndim else x, PATH.params), 1.0)
-    raises(ValueError, "path", js.scale, js.Scaler(bad, LIM), LAW, 10)
+    raises(ValueError, "path", js.scale, js.Scaler(bad, js.BoundsEstimator(LIM)), LAW, 10)
 
 
 def test_time_law_going_backwards_or_not_finite():
@@ -119,12 +152,12 @@ def test_time_law_going_backwards_or_not_finite():
     raises(ValueError, "speed", js.constant_speed, np.nan)
     raises(ValueError, "distance", js.double_s, -1.0, 1.0, 1.0, 1.0)
     back = js.piecewise_polynomial([0.0, 1.0], [[0.0, 1.0], [1.0, -0.5]])
-    raises(ValueError, "time_law", js.scale, js.Scaler(PATH, LIM), back, 10)
+    raises(ValueError, "time_law", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM)), back, 10)
     raises(ValueError, "breaks", js.piecewise_polynomial, [1.0, 0.0], [[0.0, 1.0], [1.0, 1.0]])
 
 
 def test_nan_initial_states():
-    raises(ValueError, "u0", js.scale, js.Scaler(PATH, LIM), LAW, 10, np.nan)
+    raises(ValueError, "u0", js.scale, js.Scaler(PATH, js.BoundsEstimator(LIM)), LAW, 10, np.nan)
     cl, law, _ = js.paper.paper_scenario("full")
     raises(ValueError, "q0", js.simulate, dataclasses.replace(cl, q0=jnp.asarray([np.nan, 0.0])), law, 10)
 
@@ -143,7 +176,7 @@ def _time_in(info) -> float:
 def test_nan_reference_under_jit_stops_safely_and_is_flagged():
     # the time law's second segment is NaN (a generator fault that only shows at run time)
     law = js.TimeLaw(jnp.asarray([0.0, 0.3]), jnp.asarray([[0.0, 1.0], [np.nan, np.nan]]))
-    tr = SCALE(js.Scaler(PATH, LIM, lookahead_points=8), law, 1500)
+    tr = SCALE(js.Scaler(PATH, js.BoundsEstimator(LIM, lookahead=js.Lookahead(8))), law, 1500)
     s = tr.samples
     assert bool(tr.any_bad)
     bad = np.asarray(s.bad[:, 0])
@@ -165,7 +198,7 @@ def test_empty_acceleration_interval_is_diagnosed():
     # the user demands ü ≥ 3 while joint 1's acceleration limit allows about ü ≤ 2: S⁻ > S⁺
     lim = LIM._replace(qdd=js.limit([-5, -2], [5, 2]))
     pl = js.PathLimits(ddu=js.limit(3.0, 10.0))
-    tr = SCALE(js.Scaler(PATH, lim, path_limits=pl), LAW, 400)
+    tr = SCALE(js.Scaler(PATH, js.BoundsEstimator(lim, path_limits=pl)), LAW, 400)
     assert bool(tr.any_empty) and not bool(tr.ok)
     events = js.diagnose(tr)
     assert events, "no event"
@@ -191,7 +224,7 @@ def test_empty_acceleration_interval_is_diagnosed():
 
 @pytest.fixture(scope="module")
 def consistent():
-    return SCALE(js.Scaler(PATH, LIM, lookahead_points=8), LAW, 3000)
+    return SCALE(js.Scaler(PATH, js.BoundsEstimator(LIM, lookahead=js.Lookahead(8))), LAW, 3000)
 
 
 def test_consistent_bounds_give_no_event(consistent):
@@ -230,7 +263,8 @@ def test_check_trajectory_under_jit_and_vmap_names_the_run(consistent):
 def test_float32_and_float64_bounds_and_gradients():
     def run(dtype, psi):
         c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype), t)  # noqa: E731
-        sc = js.Scaler(c(PATH), c(LIM), dt=jnp.asarray(1e-3, dtype), psi=psi, lookahead_points=8)
+        sc = js.Scaler(c(PATH),
+                       js.BoundsEstimator(c(LIM), psi=psi, lookahead=js.Lookahead(8)), dt=jnp.asarray(1e-3, dtype))
         return js.scale(sc, LAW, 1200, jnp.asarray(0.0, dtype))
 
     # one program per dtype: the trajectory comes out of the gradient's forward pass, in
@@ -251,7 +285,9 @@ def test_float32_and_float64_bounds_and_gradients():
     # float64 run)
     def bounds(dtype):
         c = lambda t: jax.tree.map(lambda x: jnp.asarray(x, dtype), t)  # noqa: E731
-        sc = js.Scaler(c(PATH), c(LIM), dt=jnp.asarray(1e-3, dtype), psi=jnp.asarray(0.9, dtype), lookahead_points=8)
+        sc = js.Scaler(c(PATH),
+                       js.BoundsEstimator(c(LIM), psi=jnp.asarray(0.9, dtype),
+                                          lookahead=js.Lookahead(8)), dt=jnp.asarray(1e-3, dtype))
         s = t64.samples
         return jax.jit(jax.vmap(lambda u, du, ddu: js.estimate_bounds(sc, u, du, ddu)[0].bounds))(
             *(jnp.asarray(x, dtype) for x in (s.u, s.du, s.ddu)))

@@ -74,19 +74,20 @@ def test_strict_fails_an_unfinished_or_infeasible_run_and_still_writes(tmp_path,
 
 def test_problem_builds_the_velocity_curve_with_the_lookahead():
     # default: the look-ahead (16 points) with the 512-point curve, 8 samples per cell
-    scaler = _problem.build(GOOD)[0]
-    assert scaler.lookahead_points == 16
-    assert scaler.velocity_curve.shape == (511 * 8 + 1,) and scaler.curve_refine == 8
-    assert _problem.build({**GOOD, "velocity_curve": 33})[0].velocity_curve.shape == (32 * 8 + 1,)
-    assert _problem.build({**GOOD, "velocity_curve": 0})[0].velocity_curve is None
-    assert _problem.build({**GOOD, "lookahead_points": 0})[0].velocity_curve is None
+    la = _problem.build(GOOD)[0].estimator.lookahead
+    assert (la.points, la.curve_points, la.refine) == (16, 512, 8)
+    small = _problem.build({**GOOD, "velocity_curve": 33})[0]
+    assert small.estimator.lookahead.curve_points == 33
+    assert js.scaler_init(small).lookahead.plan.curve.shape == (32 * 8 + 1,)  # the plan the run reads
+    assert _problem.build({**GOOD, "velocity_curve": 0})[0].estimator.lookahead.curve_points == 0
+    assert _problem.build({**GOOD, "lookahead_points": 0})[0].estimator.lookahead.curve_points == 0
 
 
 def test_problem_dynamics_key_picks_the_robot_dynamics():
     # the three implementations agree with each other and with MuJoCo (tests/test_rnea.py)
-    assert _problem.build({**GOOD, "robot": "rp", "lookahead_points": 0})[0].robot.dynamics == "rnea_unrolled"
+    assert _problem.build({**GOOD, "robot": "rp", "lookahead_points": 0})[0].estimator.robot.dynamics == "rnea_unrolled"
     for dyn in ("rnea_unrolled", "rnea_compact", "mjx"):
-        robot = _problem.build({**GOOD, "robot": "rp", "dynamics": dyn, "lookahead_points": 0})[0].robot
+        robot = _problem.build({**GOOD, "robot": "rp", "dynamics": dyn, "lookahead_points": 0})[0].estimator.robot
         assert robot.dynamics == dyn
 
 
@@ -158,8 +159,8 @@ def test_robot_object_picks_and_holds_joints(tmp_path):
                              "joints": ["joint1", "joint2"], "hold": {"joint4": -1.5, "finger_joint1": 0.04}},
            "lookahead_points": 0}
     built = _problem.build(arm)
-    assert built.joint_names == ("joint1", "joint2") and built.scaler.robot.n_dof == 2
-    assert dict(built.scaler.robot.info.held)["joint4"] == -1.5
+    assert built.joint_names == ("joint1", "joint2") and built.scaler.estimator.robot.n_dof == 2
+    assert dict(built.scaler.estimator.robot.info.held)["joint4"] == -1.5
 
 
 @pytest.mark.parametrize("robot, message", [
@@ -226,8 +227,9 @@ def test_hostile_problem_files_get_one_line_and_no_output(tmp_path, capsys, text
 
 def test_friction_band_of_the_problem_file_reaches_the_robot():
     problem = _problem.build({**GOOD, "robot": {"model": "rp", "friction_band": 0.125}})
-    assert problem.scaler.robot.friction_band == 0.125
-    assert _problem.build({**GOOD, "robot": "rp"}).scaler.robot.friction_band == js.load_robot("rp").friction_band
+    assert problem.scaler.estimator.robot.friction_band == 0.125
+    default = _problem.build({**GOOD, "robot": "rp"}).scaler.estimator.robot
+    assert default.friction_band == js.load_robot("rp").friction_band
 
 
 def test_memory_estimates_refuse_before_anything_is_allocated(tmp_path, capsys, monkeypatch):

@@ -216,7 +216,7 @@ def test_simulate_reverse_mode_gradient_matches_central_differences():
 def test_compile_step_with_a_measurement_matches_scaler_step():
     """Controller mode online: the compiled step takes the measurement as its third argument
     and gives scaler_step's sample (two programs, 33 s in all: slow)."""
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, robot=RP)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(js.paper.rp_limits(), robot=RP), dt=1e-3)
     ctrl = js.Controller(RP, *js.paper.rp_gains())
     st = js.scaler_init(sc, 0.3, 0.5, 0.1)
     d = sc.path.derivatives(jnp.asarray(0.3))

@@ -97,7 +97,7 @@ def test_each_fault_is_reported_with_when_and_what(runs):
     the right kind and times, the weak actuator's clipping with its joints, the bias step's
     empty interval; nothing for the run without faults."""
     names = js.load_robot("rp").joint_names
-    limits = js.paper.paper_scenario("full")[0].scaler.limits
+    limits = js.paper.paper_scenario("full")[0].scaler.estimator.limits
     events = {kind: js.checks.diagnose_loop(sig, names, limits=limits) for kind, (sig, _) in runs.items()}
     assert events["none"] == []
     for kind in ("lost", "frozen"):

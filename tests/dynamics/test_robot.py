@@ -103,7 +103,8 @@ FULL_LIMITS = js.JointLimits(
 
 @pytest.mark.slow  # ~145 s; CI keeps the paper's scenario (c) in closed loop and the recorded property cases
 def test_paper_full_problem_every_limit_met_rechecked_outside():
-    sc = js.Scaler(js.paper.rp_ellipse(), FULL_LIMITS, dt=1e-3, robot=ROBOT, lookahead_points=16)
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(FULL_LIMITS, robot=ROBOT, lookahead=js.Lookahead(16)), dt=1e-3)
     tr = jax.jit(js.scale, static_argnums=2, compiler_options=LONG_RUN)(sc, js.paper.paper_time_law(), 6000)
     s = tr.samples
     T = float(tr.traversal_time)

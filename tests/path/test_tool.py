@@ -138,9 +138,11 @@ def test_tool_limits_need_a_tool_pose(rp_line):
     _, path = rp_line
     plain = js.paper.thesis_path3()
     with pytest.raises(ValueError, match="tool_limits"):
-        js.scale(js.Scaler(plain, tool_limits=js.ToolLimits(v=sym([1.0] * 6))), js.constant_speed(1.0), 10)
+        js.scale(js.Scaler(plain,
+                           js.BoundsEstimator(tool_limits=js.ToolLimits(v=sym([1.0] * 6)))), js.constant_speed(1.0), 10)
     with pytest.raises(ValueError, match=r"tool_limits\.v\.lo"):
-        js.scale(js.Scaler(path, tool_limits=js.ToolLimits(v=sym([1.0] * 3))), js.constant_speed(1.0), 10)
+        js.scale(js.Scaler(path,
+                           js.BoundsEstimator(tool_limits=js.ToolLimits(v=sym([1.0] * 3)))), js.constant_speed(1.0), 10)
 
 
 RP_LIMITS = js.JointLimits(qd=js.limit([-3.0, -1.0], [3.0, 1.0]), qdd=sym([20.0, 5.0]), qddd=sym([400.0, 100.0]))
@@ -162,7 +164,8 @@ def rp_line_runs(rp_line):
     scale = jax.jit(js.scale, static_argnums=2)
     out = {}
     for n_ahead in (0, 16):
-        scaler = js.Scaler(path, RP_LIMITS, dt=DT, tool_limits=RP_TOOL, lookahead_points=n_ahead)
+        scaler = js.Scaler(path,
+                           js.BoundsEstimator(RP_LIMITS, tool_limits=RP_TOOL, lookahead=js.Lookahead(n_ahead)), dt=DT)
         out[n_ahead] = scale(scaler, js.constant_speed(0.8), 3500)
     return out
 
@@ -220,7 +223,7 @@ def test_with_tool_limits_a_joint_space_path(rp):
     robot, m = rp
     path = js.with_tool(js.spline_path(np.array([[0.0, 0.3], [0.6, 0.8], [1.2, 0.4], [1.8, 0.7]])), robot)
     tool = js.ToolLimits(v=sym([0.6, 0.6, np.inf, np.inf, np.inf, 1.5]))
-    scaler = js.Scaler(path, RP_LIMITS, dt=DT, tool_limits=tool, lookahead_points=16)
+    scaler = js.Scaler(path, js.BoundsEstimator(RP_LIMITS, tool_limits=tool, lookahead=js.Lookahead(16)), dt=DT)
     tr = jax.jit(js.scale, static_argnums=2)(scaler, js.constant_speed(2.0), 3000)
     s = jax.tree.map(np.asarray, tr.samples)
     assert np.isfinite(float(tr.traversal_time)) and not bool(tr.any_empty)

@@ -1,8 +1,6 @@
 """Limits that change online: ψ lowered at any period (``scaler_step`` with a new scaler,
 ``compile_step``'s ``psi``), the plan read at the new ψ, and the transition reported."""
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -32,7 +30,8 @@ def test_a_speed_reduction_at_a_random_period_is_met_after_a_braking_transition(
 def test_compile_step_with_the_look_ahead_does_not_warn():
     import warnings
 
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits()._replace(tau=None, taud=None), lookahead_points=4)
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(js.paper.rp_limits()._replace(tau=None, taud=None), lookahead=js.Lookahead(4)))
     with warnings.catch_warnings():
         warnings.simplefilter("error", js.scaler.GuaranteeWarning)
         js.compile_step(sc)
@@ -41,34 +40,35 @@ def test_compile_step_with_the_look_ahead_does_not_warn():
 @pytest.fixture(scope="module")
 def rp_plan():
     robot = js.load_robot("rp")
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), robot=robot, lookahead_points=16)
-    return sc, js.with_velocity_curve(sc, 64, refine=2)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(
+        js.paper.rp_limits(), robot=robot, lookahead=js.Lookahead(16, curve_points=64, refine=2)))
+    return sc, js.scaler_init(sc).lookahead.plan
 
 
 def test_the_plan_read_at_a_lower_psi_is_below_the_plan_built_for_it(rp_plan):
-    sc, planned = rp_plan
-    assert float(planned.curve_psi) == 1.0
+    sc, plan = rp_plan
+    assert float(plan.psi) == 1.0
     u = jnp.linspace(0.0, float(sc.path.u_end), 97)
-    same = jax.vmap(lambda x: _curve.curve_bound(planned, x))(u)
-    curve = np.asarray(planned.velocity_curve)
-    j = np.asarray(jax.vmap(lambda x: _curve.grid_cell(planned, x, curve.size, u.dtype)[0])(u))
+    same = jax.vmap(lambda x: _curve.curve_bound(sc, plan, x))(u)
+    curve = np.asarray(plan.curve)
+    j = np.asarray(jax.vmap(lambda x: _curve.grid_cell(sc, x, curve.size, u.dtype)[0])(u))
     raw = np.minimum(curve[j], curve[j + 1])
     np.testing.assert_array_equal(np.asarray(same), np.asarray(raw))  # at the plan's own ψ: the plan exactly
-    low = dataclasses.replace(planned, psi=0.4)
-    read = np.asarray(jax.vmap(lambda x: _curve.curve_bound(low, x))(u))
+    low = js.scaler.with_estimator(sc, psi=0.4)
+    read = np.asarray(jax.vmap(lambda x: _curve.curve_bound(low, plan, x))(u))
     np.testing.assert_allclose(read, 0.4 * np.asarray(same), rtol=1e-15)
-    fresh = js.with_velocity_curve(dataclasses.replace(sc, psi=0.4), 64, refine=2)
-    truth = np.asarray(jax.vmap(lambda x: _curve.curve_bound(fresh, x))(u))
+    fresh = js.bounds.build_plan(low)
+    truth = np.asarray(jax.vmap(lambda x: _curve.curve_bound(low, fresh, x))(u))
     assert np.all(read <= truth * (1 + 1e-9)), np.max(read / truth)
     assert np.median(read / truth) > 0.5  # a lower bound, not a collapse to zero
 
 
 def test_compile_step_takes_psi_at_every_call():
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits()._replace(tau=None, taud=None))
-    with pytest.warns(js.scaler.GuaranteeWarning, match="lookahead_points is 0"):  # no look-ahead: said
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(js.paper.rp_limits()._replace(tau=None, taud=None)))
+    with pytest.warns(js.scaler.GuaranteeWarning, match="lookahead.points is 0"):  # no look-ahead: said
         step = js.compile_step(sc)
     with pytest.warns(js.scaler.GuaranteeWarning):
-        slow = js.compile_step(dataclasses.replace(sc, psi=0.4))
+        slow = js.compile_step(js.scaler.with_estimator(sc, psi=0.4))
     ref = js.Reference(3.0, 1.5, 0.0, 0.0)
     a = b = c = js.scaler_init(sc)
     for _ in range(300):
@@ -83,9 +83,10 @@ def test_compile_step_takes_psi_at_every_call():
             step(a, ref, psi=bad)
 
 
-def test_curve_psi_is_checked(rp_plan):
-    sc, planned = rp_plan
-    with pytest.raises(ValueError, match="curve_psi"):
-        js.check_scaler(dataclasses.replace(planned, curve_psi=0.0))
-    with pytest.raises(ValueError, match="curve_psi"):
-        js.check_scaler(dataclasses.replace(sc, curve_psi=1.0))
+def test_the_plans_psi_is_checked(rp_plan):
+    sc, plan = rp_plan
+    state = js.scaler_init(sc)
+    ref = js.Reference(3.0, 1.5, 0.0, 0.0)
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="state.lookahead.plan.psi"):
+            js.scaler_step(sc, js.scaler.with_plan(state, plan._replace(psi=jnp.asarray(bad))), ref)

@@ -55,8 +55,9 @@ def test_panda_random_splines_all_five_limits():
     margins = jnp.asarray([0.3, 0.3, 0.3, -1.0])
 
     def run(path, margin):
-        sc = js.Scaler(path, LIMITS, dt=1e-3, robot=COMPACT, lookahead_points=16, lookahead_safety=0.5,
-                       feasibility_margin=margin)
+        sc = js.Scaler(path,
+                       js.BoundsEstimator(LIMITS, robot=COMPACT, feasibility_margin=margin,
+                                          lookahead=js.Lookahead(16, safety=0.5)), dt=1e-3)
         return js.scale(sc, js.constant_speed(2.0), 3000)
 
     # LLVM level 1 (LONG_RUN) for this program of 4 × 3000 steps: alone the test took 188 s at

@@ -11,8 +11,8 @@ import jaxscale as js
 
 LIMITS = js.JointLimits(qd=js.limit([-1, -1], [1, 1]), qdd=js.limit([-4, -4], [4, 4]),
                         qddd=js.limit([-40, -40], [40, 40]))
-SCALER = js.Scaler(js.spline_path(np.array([[0.1, 0.2], [0.3, 0.1], [0.6, 0.4]])), LIMITS, dt=1e-3,
-                   lookahead_points=0)
+SCALER = js.Scaler(js.spline_path(np.array([[0.1, 0.2], [0.3, 0.1], [0.6, 0.4]])),
+                   js.BoundsEstimator(LIMITS, lookahead=js.Lookahead(0)), dt=1e-3)
 LAW = js.constant_speed(0.5)
 N = 4000  # u reaches the end near t = 2.2 s
 
@@ -62,8 +62,9 @@ def test_chunks_after_the_first_reuse_its_program():
     RP arm here, ~40 s with its look-ahead). The first state is now put on the device."""
     from jaxscale.scaler import _scaler
 
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, robot=js.load_robot("rp"),
-                   lookahead_points=0)
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"),
+                                      lookahead=js.Lookahead(0)), dt=1e-3)
     _scaler._scan_chunk_jit.clear_cache()
     tr = js.scale_to_end(sc, js.paper.paper_time_law(), 150, chunk=50)
     assert len(tr.samples.t) == 150
@@ -73,8 +74,9 @@ def test_chunks_after_the_first_reuse_its_program():
 def test_a_jitted_step_compiles_once_from_the_initial_state():
     """The same cause for a user's own loop of ``jax.jit(js.scaler_step)``: its second call
     compiled the step again (5 s for the RP arm with torque rows, here)."""
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, robot=js.load_robot("rp"),
-                   lookahead_points=0)
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"),
+                                      lookahead=js.Lookahead(0)), dt=1e-3)
     law = js.paper.paper_time_law()
     step = jax.jit(lambda *a: js.scaler_step(*a))  # its own cache (jit caches by function)
     st = js.scaler_init(sc)

@@ -19,7 +19,7 @@ scale_jit = jax.jit(js.scale, static_argnums=2)
 
 
 def test_rp_ellipse_kinematic_limits_met():
-    sc = js.Scaler(js.paper.rp_ellipse(), RP_LIMITS, dt=1e-3, lookahead_points=16)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(RP_LIMITS, lookahead=js.Lookahead(16)), dt=1e-3)
     tr = scale_jit(sc, js.paper.paper_time_law(), 9000)
     s = tr.samples
     assert np.isfinite(float(tr.traversal_time)) and not bool(tr.any_empty)
@@ -44,7 +44,7 @@ def test_without_lookahead_the_motion_overshoots_the_path_end():
     """Without the look-ahead nothing brakes for the path end in time: u runs past 2π. The
     falling joint-velocity bound itself is now followed (the guard's bound rate; before it,
     q̇₁ reached 2.60 for a limit of 2.5)."""
-    sc = js.Scaler(js.paper.rp_ellipse(), RP_LIMITS, dt=1e-3)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(RP_LIMITS), dt=1e-3)
     tr = scale_jit(sc, js.paper.paper_time_law(), 9000)
     assert float(tr.samples.u[-1]) > 2 * np.pi + 0.1
     assert float(jnp.max(tr.samples.dq[:, 0])) <= 2.5 + 1e-5 * 3.3
@@ -65,7 +65,7 @@ def test_vmap_over_paths_equals_loop():
     n = 60
 
     def run(path):
-        tr = js.scale(js.Scaler(path, lim, dt=0.01), law, n)
+        tr = js.scale(js.Scaler(path, js.BoundsEstimator(lim), dt=0.01), law, n)
         return tr.samples.u, tr.samples.dddq
 
     batched = jax.jit(jax.vmap(run))(paths)
@@ -87,12 +87,13 @@ def test_vmap_over_limits_and_time_laws():
 
     def run(law, k):
         lim = jax.tree.map(lambda x: x * k, base)
-        return js.scale(js.Scaler(path, lim, dt=1e-3), law, 300).samples.u[-1]
+        return js.scale(js.Scaler(path, js.BoundsEstimator(lim), dt=1e-3), law, 300).samples.u[-1]
 
     out = jax.jit(jax.vmap(run))(laws, scales)
     for i in range(3):
         lim = jax.tree.map(lambda x, k=scales[i]: x * k, base)
-        want = js.scale(js.Scaler(path, lim, dt=1e-3), js.constant_speed(float(speeds[i])), 300).samples.u[-1]
+        sc = js.Scaler(path, js.BoundsEstimator(lim), dt=1e-3)
+        want = js.scale(sc, js.constant_speed(float(speeds[i])), 300).samples.u[-1]
         assert float(out[i]) == pytest.approx(float(want), rel=1e-12)
 
 
@@ -103,7 +104,7 @@ def _objective(params):
     path = js.Path(path.fn, {**path.params, "a": path.params["a"] * radius}, path.u_end)
     lim = js.JointLimits(qd=js.Limit(jnp.asarray([-1.0, -1.0]) * qd_scale, jnp.asarray([1.0, 1.0]) * qd_scale),
                          qdd=js.limit([-5.0, -5.0], [5.0, 5.0]), qddd=js.limit([-60.0, -60.0], [60.0, 60.0]))
-    sc = js.Scaler(path, lim, dt=1e-3, psi=psi)
+    sc = js.Scaler(path, js.BoundsEstimator(lim, psi=psi), dt=1e-3)
     tr = js.scale(sc, js.constant_speed(3.0), 500)
     return jnp.mean(tr.samples.u)
 
@@ -121,7 +122,7 @@ def test_grad_matches_central_finite_differences():
 
 
 def test_online_step_matches_scale():
-    sc = js.Scaler(js.paper.rp_ellipse(), RP_LIMITS, dt=1e-3)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(RP_LIMITS), dt=1e-3)
     law = js.paper.paper_time_law()
     tr = scale_jit(sc, law, 200)
     step = jax.jit(js.scaler_step)
@@ -158,8 +159,9 @@ def test_working_precision_is_the_start_points_with_the_lookahead():
     """A float64 scaler started from a float32 u0 runs in float32 (the filter state's dtype):
     the look-ahead's watch point is carried in it too (it was float64, and the scan's carry
     changed dtype). Traced only: the carry's dtypes are fixed at trace time."""
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits(), dt=1e-3, lookahead_points=4,
-                   robot=js.load_robot("rp"))
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"),
+                                      lookahead=js.Lookahead(4)), dt=1e-3)
     tr = jax.eval_shape(lambda u0: js.scale(sc, js.constant_speed(1.0), 20, u0), jnp.float32(0.0))
     assert tr.samples.u.dtype == jnp.float32 and tr.samples.du.dtype == jnp.float32
 
@@ -167,7 +169,7 @@ def test_working_precision_is_the_start_points_with_the_lookahead():
 def test_float32_scale_runs_and_meets_limits():
     path = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), js.paper.rp_ellipse())
     lim = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), RP_LIMITS)
-    sc = js.Scaler(path, lim, dt=jnp.float32(1e-3), lookahead_points=16)
+    sc = js.Scaler(path, js.BoundsEstimator(lim, lookahead=js.Lookahead(16)), dt=jnp.float32(1e-3))
     tr = scale_jit(sc, js.paper.paper_time_law(), 9000, jnp.float32(0.0))
     s = tr.samples
     assert s.u.dtype == jnp.float32

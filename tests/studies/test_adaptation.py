@@ -1,7 +1,6 @@
 """Bound-scaling on the thesis' Path 3 (issue 7, item 1): global ψ adapted over executions,
 the local mechanism with look-ahead, and nothing at all — re-checked by finite differences."""
 
-import dataclasses
 
 import jax
 import numpy as np
@@ -32,8 +31,8 @@ def fd_check(tr):
 
 @pytest.fixture(scope="module")
 def path3():
-    base = js.Scaler(js.paper.thesis_path3(), LIMITS, dt=DT)
-    return base, dataclasses.replace(base, feasibility_margin=-1.0, jerk_margin=-1.0)
+    base = js.Scaler(js.paper.thesis_path3(), js.BoundsEstimator(LIMITS), dt=DT)
+    return base, js.scaler.with_estimator(base, feasibility_margin=-1.0, jerk_margin=-1.0)
 
 
 def test_without_bound_scaling_the_limits_are_violated(path3):
@@ -50,7 +49,7 @@ def test_psi_adapted_over_executions_meets_the_limits(path3):
     assert psi == pytest.approx(0.95 * hist.edge)
     failed = [p for p, ok in zip(hist.psi, hist.clean, strict=True) if not ok]
     assert min(failed) > hist.edge and min(failed) - hist.edge < 0.05  # the largest clean ψ, to 5 %
-    tr = _scale(dataclasses.replace(off, psi=psi), LAW, N)
+    tr = _scale(js.scaler.with_estimator(off, psi=psi), LAW, N)
     excess, empty = fd_check(tr)
     assert excess < 1e-6 and empty == 0
     assert np.isfinite(float(tr.traversal_time))
@@ -59,12 +58,12 @@ def test_psi_adapted_over_executions_meets_the_limits(path3):
 @pytest.mark.slow  # ~50 s; CI keeps the ψ adaptation over executions
 def test_local_mechanism_with_lookahead_meets_the_limits_at_psi_one_and_saves_time(path3):
     base, off = path3
-    ahead = dataclasses.replace(base, lookahead_points=16)
+    ahead = js.scaler.with_estimator(base, lookahead=js.Lookahead(16))
     tr = _scale(ahead, LAW, N)
     excess, empty = fd_check(tr)
     assert excess < 1e-6 and empty == 0
     # against ψ-scaling alone at its adapted value (0.95 × the edge 0.266)
-    t_psi = float(_scale(dataclasses.replace(off, psi=0.95 * 0.266), LAW, N).traversal_time)
+    t_psi = float(_scale(js.scaler.with_estimator(off, psi=0.95 * 0.266), LAW, N).traversal_time)
     assert float(tr.traversal_time) < 0.9 * t_psi  # measured 2.67 s against 3.49 s (example, ψ 0.252)
     # the local mechanism without the look-ahead reacts too late on this path
     excess_local, _ = fd_check(_scale(base, LAW, N))
@@ -94,8 +93,7 @@ def test_is_clean_needs_authority_of_both_signs():
 # jerk margin of that order, the look-ahead's full braking capability and a small κ, the
 # look-ahead at ψ = 1 beats ψ-scaling alone on Path 3 (by 36 %) and is within 5 % of it on
 # Path 2.
-THESIS_THRESHOLDS = {"jerk_margin": 0.05, "feasibility_margin": 0.02, "lookahead_safety": 1.0,
-                     "lookahead_points": 16}
+THESIS_THRESHOLDS = {"jerk_margin": 0.05, "feasibility_margin": 0.02, "lookahead": js.Lookahead(16, safety=1.0)}
 
 
 @pytest.mark.slow  # ~50 s per path; CI keeps the ψ adaptation over executions
@@ -104,10 +102,10 @@ def test_lookahead_with_the_thesis_thresholds_against_psi_alone(name, psi):
     """ψ at the value adapt_psi converges to (0.95 × the measured edge; the example re-runs the
     adaptation), re-checked clean here, against the look-ahead at ψ = 1."""
     path = {"path2": js.paper.thesis_path2(), "path3": js.paper.thesis_path3()}[name]
-    base = js.Scaler(path, LIMITS, dt=DT)
-    off = dataclasses.replace(base, feasibility_margin=-1.0, jerk_margin=-1.0)
-    tr_psi = _scale(dataclasses.replace(off, psi=psi), LAW, N)
-    tr_ahead = _scale(dataclasses.replace(base, **THESIS_THRESHOLDS), LAW, N)
+    base = js.Scaler(path, js.BoundsEstimator(LIMITS), dt=DT)
+    off = js.scaler.with_estimator(base, feasibility_margin=-1.0, jerk_margin=-1.0)
+    tr_psi = _scale(js.scaler.with_estimator(off, psi=psi), LAW, N)
+    tr_ahead = _scale(js.scaler.with_estimator(base, **THESIS_THRESHOLDS), LAW, N)
     for tr in (tr_psi, tr_ahead):
         excess, empty = fd_check(tr)
         assert excess < 1e-6 and empty == 0

@@ -162,7 +162,7 @@ SHARDED = textwrap.dedent("""
     paths = js.stack_paths([js.spline_path(rng.uniform(-1, 1, (5, 2))) for _ in range(3)])
     lim = js.JointLimits(qd=js.limit([-1, -1], [1, 1]), qdd=js.limit([-5, -5], [5, 5]),
                          qddd=js.limit([-50, -50], [50, 50]))
-    scalers = js.Scaler(paths, lim, dt=1e-3)
+    scalers = js.Scaler(paths, js.BoundsEstimator(lim), dt=1e-3)
     law = js.constant_speed(2.0)
     axes = (js.batch_axes(scalers, "path"), None)
     four = js.scale_batch(scalers, law, 400, in_axes=axes)

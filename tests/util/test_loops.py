@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -56,7 +54,7 @@ def test_scaler_trajectory_is_the_same_with_unrolled_loops():
     ramp-length search stops early when rolled and runs all its rounds when unrolled; the
     results agree. (Kinematic rows keep the two compilations short; the loops are the same.)"""
     lim = js.paper.rp_limits()._replace(tau=None, taud=None)
-    sc = js.Scaler(js.paper.rp_ellipse(), lim, dt=1e-3, lookahead_points=4)
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(lim, lookahead=js.Lookahead(4)), dt=1e-3)
     law = js.TimeLaw(jnp.asarray([-1e30, 0.0]), jnp.asarray([[0.0, 0.0], [0.0, 1.5]]))
     out, loops = {}, {}
     for style in ("rolled", "unrolled"):
@@ -100,13 +98,14 @@ def test_vmapped_scale_batches_its_scan_body_once():
         sizes.append(len(jaxpr.jaxpr.eqns))
         return original(jaxpr, *args, **kwargs)
 
-    sc = js.Scaler(js.paper.rp_ellipse(), js.paper.rp_limits()._replace(tau=None, taud=None), dt=1e-3)
+    sc = js.Scaler(js.paper.rp_ellipse(),
+                   js.BoundsEstimator(js.paper.rp_limits()._replace(tau=None, taud=None)), dt=1e-3)
     law = js.constant_speed(1.0)
-    limits = jax.tree.map(lambda x: jnp.stack([x, 0.9 * x]), sc.limits)
+    limits = jax.tree.map(lambda x: jnp.stack([x, 0.9 * x]), sc.estimator.limits)
     batching.batch_jaxpr = counting
     try:
-        jax.make_jaxpr(jax.vmap(lambda lim: js.scale(dataclasses.replace(sc, limits=lim), law, 20).traversal_time))(
-            limits)
+        jax.make_jaxpr(jax.vmap(
+            lambda lim: js.scale(js.scaler.with_estimator(sc, limits=lim), law, 20).traversal_time))(limits)
     finally:
         batching.batch_jaxpr = original
     assert sizes, "scan's batching rule no longer calls batching.batch_jaxpr"
