@@ -31,12 +31,13 @@ def summary(records: list[dict]) -> list[dict]:
     for r in records:
         t = np.asarray(r["T"])
         ok = np.isfinite(t) & np.isfinite(base)
-        ratio = t[ok] / base[ok]
+        ratio = t[ok] / base[ok]  # over the cases finished with both bands (none: NaN)
+        stat = lambda f: float(f(ratio)) if ratio.size else float("nan")  # noqa: E731
         rows.append({"band": r["band"], "cases": len(r["T"]),
                      "mujoco_worst": max(r["mujoco"]), "mujoco_over": int(sum(x > TOL for x in r["mujoco"])),
                      "tanh_worst": max(r["tanh"]), "tanh_over": int(sum(x > TOL for x in r["tanh"])),
-                     "time_ratio_median": float(np.median(ratio)), "time_ratio_max": float(np.max(ratio)),
-                     "time_ratio_min": float(np.min(ratio)), "unfinished": int(np.sum(~np.isfinite(r["T"]))),
+                     "time_ratio_median": stat(np.median), "time_ratio_max": stat(np.max),
+                     "time_ratio_min": stat(np.min), "unfinished": int(np.sum(~np.isfinite(r["T"]))),
                      "empty": int(sum(r["empty"])), "seconds": r["seconds"]})
     return rows
 

@@ -213,6 +213,18 @@ def section_compile(res: dict) -> list[str]:
                     _f(x["compile_s"], 3), f"{x['stablehlo_chars'] / 1e6:.2f}"] for x in d["rows"]])
 
 
+def section_cli(res: dict) -> list[str]:
+    return per_file(
+        res, "cli_first_call", "## The command line's first call {#cli}",
+        "`jaxscale scale` on a 7-DOF spline problem (the five limits, look-ahead 16, the 512-point "
+        "plan) in a fresh process, first with an empty persistent compilation cache, then with the "
+        "cache the first call filled: the process's wall time, the command's own time for the plan "
+        "and the first 1000 periods (compilation included), and the process's peak resident memory.",
+        ["call", "compilation cache", "wall [s]", "first 1000 periods [s]", "peak RSS [MB]"],
+        lambda d: [[x["call"], x["cache"], _f(x["wall_s"], 3), _f(x["first_chunk_s"], 3), f"{x['max_rss_mb']:.0f}"]
+                   for x in d["rows"]])
+
+
 def _suite_rows(data, label: str = "") -> list[list[str]]:
     if isinstance(data, dict) and "before" in data:  # one file of runs before and after a change
         return _suite_rows(data["before"], "before: ") + _suite_rows(data["after"], "after: ")
@@ -377,6 +389,13 @@ def targets(res: dict) -> list[str]:
         if x:
             tot = x["trace_s"] + x["compile_s"]
             add("7-DOF step with look-ahead compiles in ≤ 30 s on 2 cores", f"{tot:.0f} s (trace + compile)", tot <= 30)
+    cli = res.get("cli_first_call_cpu.json")
+    if cli:
+        first = next((x for x in cli["data"]["rows"] if x["call"] == "first"), None)
+        if first:
+            add("7-DOF `jaxscale scale`, first call on 2 cores: ≤ 60 s and ≤ 2 GB",
+                f"{first['wall_s']:.0f} s, {first['max_rss_mb'] / 1024:.2f} GB",
+                first["wall_s"] <= 60 and first["max_rss_mb"] <= 2048)
     cpu = {"rp": 0, "panda7": 0}
     gpu = {"rp": 0, "panda7": 0}
     for n, r in res.items():
@@ -412,9 +431,9 @@ def page(res: dict) -> str:
              "on the 2-core CPU VM other work can share the cores, so compare rows of one table (one run) "
              "rather than across tables. `benchmarks/README.md` lists every script.", ""]
     lines += targets(res) + [""]
-    for sec in (section_latency, section_kernels, section_toppra, section_throughput, section_compile, section_suite,
-                section_friction, section_limits_online, section_faults, section_soak, section_dynamics,
-                section_comparisons):
+    for sec in (section_latency, section_kernels, section_toppra, section_throughput, section_compile, section_cli,
+                section_suite, section_friction, section_limits_online, section_faults, section_soak,
+                section_dynamics, section_comparisons):
         s = sec(res)
         if s:
             lines += s + [""]
