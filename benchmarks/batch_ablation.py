@@ -81,7 +81,7 @@ def main() -> None:
         scs[v] = scalers(paths, prob, v)
         t0 = time.perf_counter()
         with cuts(v):
-            fns[v] = jax.jit(jax.vmap(lambda s: js.scale(*s[:1], law, a.steps, state=s[1]).traversal_time)).lower(
+            fns[v] = jax.jit(jax.vmap(lambda s: js.scale(s[0], law, a.steps, state=s[1]).traversal_time)).lower(
                 scs[v]).compile()
         print(f"{v}: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
     times: dict = {v: [] for v in a.variants}

@@ -25,8 +25,7 @@ import tempfile
 import time
 
 import numpy as np
-
-HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # step_latency.py's
+from step_latency import HOME  # the 7-DOF problem's home pose
 
 
 def problem(duration: float) -> dict:

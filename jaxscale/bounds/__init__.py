@@ -15,7 +15,7 @@ look-ahead (``_lookahead``, with ``_braking`` and the path's plan of ``_curve``,
 last three read.
 """
 
-from ._config import BoundsEstimator, Lookahead, LookaheadState
+from ._config import BoundsEstimator, Lookahead, LookaheadState, check_lookahead
 from ._curve import Plan, TermTable, build_plan, check_plan
 from ._estimator import Estimate, estimate_bounds
 from ._joint import JointSource, kinematic_rows
@@ -81,6 +81,7 @@ __all__ = [
     "TorqueSource",
     "TorqueTerms",
     "build_plan",
+    "check_lookahead",
     "check_plan",
     "estimate_bounds",
     "friction_band",

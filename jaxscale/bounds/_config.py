@@ -13,6 +13,7 @@ import dataclasses
 from typing import Any, NamedTuple
 
 import jax
+import numpy as np
 
 from ._limits import JointLimits, PathLimits, ToolLimits
 
@@ -105,6 +106,21 @@ jax.tree_util.register_dataclass(
                  "constraints", "lookahead"],
     meta_fields=["predictive"],
 )
+
+
+def check_lookahead(la: Lookahead) -> None:
+    """Check the look-ahead's static settings (errors name ``estimator.lookahead.<field>``):
+    ``points`` and ``curve_points`` integers ≥ 0, ``curve_points`` not 1 (a plan needs two
+    points), ``refine`` an integer ≥ 1."""
+    if not isinstance(la, Lookahead):
+        raise TypeError(f"estimator.lookahead: expected a jaxscale.Lookahead, got {type(la).__name__}")
+    for field in ("points", "curve_points", "refine"):
+        v = getattr(la, field)
+        if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < (1 if field == "refine" else 0):
+            least = "an integer >= 1 (samples per braking cell)" if field == "refine" else "an integer >= 0"
+            raise ValueError(f"estimator.lookahead.{field}: expected {least}, got {v!r}")
+    if la.curve_points == 1:
+        raise ValueError("estimator.lookahead.curve_points: the plan needs at least 2 points (0: none), got 1")
 
 
 class LookaheadState(NamedTuple):

@@ -14,7 +14,7 @@ from jax import lax
 
 from .._util.checks import concrete
 from ..path import path_derivatives
-from ._config import Config
+from ._config import Config, check_lookahead
 from ._feasibility import velocity_bound
 from ._sources import has_speed_terms, speed_terms_of
 
@@ -76,11 +76,10 @@ def build_plan(scaler: Config) -> Plan:
       :class:`Plan`.
     """
     la = scaler.estimator.lookahead
+    check_lookahead(la)
     n, refine = la.curve_points, la.refine
-    if not isinstance(n, int) or isinstance(n, bool) or n < 2:
-        raise ValueError(f"estimator.lookahead.curve_points: the plan needs at least 2 points, got {n!r}")
-    if not isinstance(refine, int) or isinstance(refine, bool) or refine < 1:
-        raise ValueError(f"estimator.lookahead.refine: expected an integer >= 1 (samples per cell), got {refine!r}")
+    if n == 0:
+        raise ValueError("estimator.lookahead.curve_points: 0 (no plan); the plan needs at least 2 points")
     if jnp.ndim(scaler.path.u_end) != 0:
         raise ValueError("scaler: its path is a batch (u_end has shape "
                          f"{jnp.shape(scaler.path.u_end)}); build the plan inside jax.vmap")

@@ -33,10 +33,9 @@ from ..scaler import (
     ScalerState,
     advance_clock,
     check_scaler,
+    planned_step,
     scaler_init,
-    scaler_step,
     tied_state,
-    with_plan,
     without_plan,
 )
 from ..timelaw import TimeLaw, check_time_law, reference_at
@@ -228,8 +227,7 @@ def _step(cl: ClosedLoop, time_law: TimeLaw, carry: _Carry, plan=None) -> tuple[
         bounds, empty, jerk = Bounds(nan, nan, nan, nan, nan, nan), jnp.zeros(3, bool), ref.dddu
     else:
         tau_prev = carry.tau_cmd if cl.discrete_rate else None
-        ss, sample = scaler_step(sc, with_plan(carry.scaler, plan), ref, ctrl.measurement(q_m, dq_m, ddq_m, tau_prev))
-        ss = without_plan(ss)[0]
+        ss, sample = planned_step(sc, plan, carry.scaler, ref, ctrl.measurement(q_m, dq_m, ddq_m, tau_prev))
         state_k, bounds, empty, jerk = fs, sample.bounds, sample.empty, sample.dddu
         nxt = ss.filter
     d = path_derivatives(path, nxt.u)

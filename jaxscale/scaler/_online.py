@@ -24,7 +24,7 @@ import numpy as np
 
 from ..bounds import check_plan
 from ..timelaw import Reference
-from ._scaler import Scaler, ScalerState, scaler_init, scaler_step, with_plan, without_plan
+from ._scaler import Scaler, ScalerState, planned_step, scaler_init, with_plan, without_plan
 from ._validate import check_scaler
 
 
@@ -108,11 +108,7 @@ class CompiledStep:
         self._n_in = n_in
         ex_ref = Reference(*(jnp.zeros((), dtype) for _ in range(4)))
         args = (state, ex_ref) if measurement is None else (state, ex_ref, measurement)
-        def step(sc, s, r, *m):  # the step on the state without its plan
-            nxt, sample = scaler_step(sc, with_plan(s, plan), r, *m)
-            return without_plan(nxt)[0], sample
-
-        next_state, sample = jax.eval_shape(lambda s, r, *m: step(scaler, s, r, *m), *args)
+        next_state, sample = jax.eval_shape(lambda s, r, *m: planned_step(scaler, plan, s, r, *m), *args)
         if jax.tree.structure(next_state) != self._s_tree:
             raise TypeError("state: scaler_step returns a state of another structure than the example")
         o_leaves, self._o_tree = jax.tree.flatten((next_state, sample))
@@ -127,7 +123,7 @@ class CompiledStep:
             ref = Reference(*(x[n_s + i] for i in range(4)))
             m = () if m_tree is None else (jax.tree.unflatten(m_tree, _unpack(x, m_layout, jnp)),)
             sc = dataclasses.replace(scaler, estimator=dataclasses.replace(est, psi=x[n_s + 4]))
-            out = jax.tree.leaves(step(sc, s, ref, *m))
+            out = jax.tree.leaves(planned_step(sc, plan, s, ref, *m))
             return jnp.concatenate([jnp.ravel(v).astype(dtype) for v in out])
 
         def program(x):

@@ -116,21 +116,33 @@ def tied_state(state: ScalerState, tie) -> ScalerState:
     the clock (t, its rounding error), which depends on t0 and dt only, and the plan, which
     depends on the scaler alone: tying them would give the time law's evaluation or the
     plan a tangent or a batch axis they do not need."""
-    la = state.lookahead
-    tied = tie(state._replace(t=None, t_error=None, lookahead=la._replace(plan=None)))
-    return tied._replace(t=state.t, t_error=state.t_error, lookahead=tied.lookahead._replace(plan=la.plan))
+    rest, plan = without_plan(state)
+    tied = tie(rest._replace(t=None, t_error=None))
+    return with_plan(tied._replace(t=state.t, t_error=state.t_error), plan)
 
 
 def without_plan(state: ScalerState) -> tuple[ScalerState, Any]:
     """(``state`` without its plan, the plan): a loop over steps carries the first and
-    closes over the second (:func:`with_plan` in its body), which is loop-invariant. Carried,
-    reverse-mode differentiation would keep the plan's values once per step."""
+    closes over the second, which does not change from step to step (:func:`planned_step`
+    in its body). The plan is then a constant of the loop, as it was when the scaler held
+    it, and the carry holds only what a step changes."""
     return state._replace(lookahead=state.lookahead._replace(plan=None)), state.lookahead.plan
 
 
 def with_plan(state: ScalerState, plan) -> ScalerState:
     """``state`` with the plan ``plan`` (the inverse of :func:`without_plan`)."""
     return state._replace(lookahead=state.lookahead._replace(plan=plan))
+
+
+def planned_step(scaler: Scaler, plan, state: ScalerState, reference: Reference, measurement=None):
+    """:func:`scaler_step` on a state carried without its plan (:func:`without_plan`), the
+    plan given apart: the body of a loop that closes over the plan.
+
+    Returns:
+      (next state without its plan, :class:`Sample`).
+    """
+    nxt, sample = scaler_step(scaler, with_plan(state, plan), reference, measurement)
+    return without_plan(nxt)[0], sample
 
 
 def advance_clock(state: ScalerState, dt) -> tuple[Array, Array]:
@@ -338,8 +350,7 @@ def _scan_chunk(scaler: Scaler, time_law: TimeLaw, state: ScalerState, length: i
     state, plan = without_plan(state)
 
     def body(st, _):
-        nxt, sample = scaler_step(scaler, with_plan(st, plan), reference_at(time_law, st.t, u_end))
-        return without_plan(nxt)[0], sample
+        return planned_step(scaler, plan, st, reference_at(time_law, st.t, u_end))
 
     state, samples = lax.scan(body, state, None, length=length)
     return with_plan(state, plan), samples

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._util.checks import check_finite, concrete
-from ..bounds import BoundsEstimator, Limit, Lookahead
+from ..bounds import BoundsEstimator, Limit, check_lookahead
 from ..path import path_derivatives
 
 _GRID = 257  # samples of the path for the stop-point and joint-range checks
@@ -51,8 +51,7 @@ def check_scaler(scaler) -> None:
     if not isinstance(est, BoundsEstimator):
         raise TypeError(f"estimator: expected a jaxscale.BoundsEstimator, got {type(est).__name__}")
     la = est.lookahead
-    if not isinstance(la, Lookahead):
-        raise TypeError(f"estimator.lookahead: expected a jaxscale.Lookahead, got {type(la).__name__}")
+    check_lookahead(la)
     path = scaler.path
     try:
         q0 = jax.eval_shape(path, jnp.zeros(np.shape(path.u_end), float)) if not np.ndim(path.u_end) else None
@@ -89,13 +88,6 @@ def check_scaler(scaler) -> None:
                              "or attach the forward kinematics with js.with_tool(path, robot)")
         for field in ("v", "a", "j"):
             _check_limit(f"estimator.tool_limits.{field}", getattr(est.tool_limits, field), 6, allow_inf=True)
-    for field in ("points", "curve_points", "refine"):
-        v = getattr(la, field)
-        if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < (1 if field == "refine" else 0):
-            least = "an integer >= 1 (samples per braking cell)" if field == "refine" else "an integer >= 0"
-            raise ValueError(f"estimator.lookahead.{field}: expected {least}, got {v!r}")
-    if la.curve_points == 1:
-        raise ValueError("estimator.lookahead.curve_points: the plan needs at least 2 points (0: none), got 1")
     if la.curve_points and not la.points:
         raise ValueError("estimator.lookahead.curve_points: only the look-ahead reads the plan; set "
                          "estimator.lookahead.points > 0")

@@ -177,8 +177,7 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE):
 
     def body(carry):
         k, st, hist, acc, probe, done = carry
-        nxt, s = js.scaler_step(sc, js.scaler.with_plan(st, plan), js.reference_at(law, st.t, u_end))
-        nxt = js.scaler.without_plan(nxt)[0]
+        nxt, s = js.scaler.planned_step(sc, plan, st, js.reference_at(law, st.t, u_end))
         q0, q1, q2 = hist  # q_{k−1}, q_{k−2}, q_{k−3}
         q = s.q
         e = jnp.stack([

@@ -43,8 +43,7 @@ def _scaled_run(robot, c, n_steps: int, curve: int):
 
     def body(st, k):
         sc_k = js.scaler.with_estimator(sc, psi=jnp.where(k >= c["k"], psi_new, jnp.ones_like(psi_new)))
-        nxt, sample = js.scaler_step(sc_k, js.scaler.with_plan(st, plan), js.reference_at(law, st.t, u_end))
-        return js.scaler.without_plan(nxt)[0], sample
+        return js.scaler.planned_step(sc_k, plan, st, js.reference_at(law, st.t, u_end))
 
     _, samples = lax.scan(body, state, jnp.arange(n_steps))
     return samples
