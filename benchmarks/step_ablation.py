@@ -1,7 +1,7 @@
 """Where an unbatched online step's time goes: ``js.compile_step`` latency with each of its
 loops cut to one round (timing only: the cut steps' outputs are wrong).
 
-    python benchmarks/step_ablation.py [--robot panda7] [--steps 2000]
+    python benchmarks/step_ablation.py [--robot panda7] [--steps 2000] [--lookahead 16 --curve 512] [--loop]
 
 Variants: ``full``; ``filter-1`` (the filter's root bisection, 40 rounds in float64, cut to
 one); ``ramp-0`` (the ramp-length search inside each of those rounds replaced by its upper
@@ -58,17 +58,22 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000, help="timed steps per variant")
     ap.add_argument("--block", type=int, default=500)
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=VARIANTS)
+    ap.add_argument("--lookahead", type=int, default=0, help="preview points (0: none)")
+    ap.add_argument("--curve", type=int, default=0, help="points of the path's plan (0: none)")
+    ap.add_argument("--loop", action="store_true",
+                    help="compile_step as users get it (the step in its one-trip while loop)")
     a = ap.parse_args()
-    sc = sl.problem(a.robot, 0)
+    sc = sl.problem(a.robot, a.lookahead, curve=a.curve)
     u_end = float(sc.path.u_end)
     steps = {}
+    init = js.scaler_init(sc)
     for v in a.variants:
         with cuts(v):
-            steps[v] = CompiledStep(sc, js.scaler_init(sc), loop=False)  # kernels as they are
+            steps[v] = CompiledStep(sc, init, loop=a.loop)
     ns = {v: [] for v in steps}
     for _ in range(max(1, a.steps // a.block)):
         for v, step in steps.items():
-            state = js.scaler_init(sc)
+            state = init
             for k in range(min(a.block, a.steps)):
                 ref = sl.online_reference(k, u_end)
                 t0 = time.perf_counter_ns()
@@ -76,7 +81,7 @@ def main() -> None:
                 jax.block_until_ready(sample.q)
                 ns[v].append(time.perf_counter_ns() - t0)
     print(f"{a.robot}, js.compile_step, {len(ns[a.variants[0]])} steps per variant in blocks of {a.block} "
-          f"(CPU, float64, look-ahead 0)")
+          f"(CPU, float64, look-ahead {a.lookahead}, plan {a.curve}, loop {a.loop})")
     print("| variant | median µs | p99 µs | top-level kernels |")
     print("|---|---|---|---|")
     for v, x in ns.items():

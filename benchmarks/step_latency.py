@@ -66,11 +66,6 @@ def problem(name: str, lookahead: int, dynamics: str = "rnea", curve: int = 0) -
     rng = np.random.default_rng(0)
     path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
     return js.Scaler(path, js.BoundsEstimator(js.paper.panda_limits(), robot=robot, lookahead=la), dt=1e-3)
-    rng = np.random.default_rng(0)
-    path = js.spline_path(HOME + rng.uniform(-0.5, 0.5, (5, 7)))
-    return js.Scaler(path,
-                     js.BoundsEstimator(js.paper.panda_limits(), robot=robot,
-                                        lookahead=js.Lookahead(lookahead)), dt=1e-3)
 
 
 RAW: dict[str, list[float]] = {}  # variant label → latencies in µs (for --json / --plot)

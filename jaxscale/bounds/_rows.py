@@ -15,6 +15,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
 
 from ._limits import BIG, Limit
 
@@ -100,6 +102,9 @@ def _finite(x, dtype):
     return jnp.clip(jnp.asarray(x, dtype), -BIG, BIG)
 
 
+_TAG = 1 << 16  # a binding tag's kind unit (a level's rows number fewer: joint + 1 < _TAG)
+
+
 def row_interval(c, d, lo, hi):
     """Admissible x of one row lo ≤ c·x + d ≤ hi: (x_lo, x_hi, empty) (docs/theory/formulation.md §2).
 
@@ -109,49 +114,72 @@ def row_interval(c, d, lo, hi):
     an inflection of its path, f'' = 0), and the row, violated at every x a filter can reach,
     bounds nothing.
     """
+    c, d, lo, hi = jnp.broadcast_arrays(c, d, lo, hi)
+    dtype = jnp.result_type(float, c, d, lo, hi)  # (float: a row of integers is solved in floats)
+    c, d, lo, hi = (x.astype(dtype) for x in (c, d, lo, hi))
+    full = lambda v: lax.full_like(c, v)  # noqa: E731
     pos, neg = c > 0, c < 0
     zero = ~(pos | neg)
-    cs = jnp.where(zero, 1.0, c)
+    cs = lax.select(zero, full(1.0), c)
     a, b = (lo - d) / cs, (hi - d) / cs
-    x_lo = jnp.where(pos, a, jnp.where(neg, b, -BIG))
-    x_hi = jnp.where(pos, b, jnp.where(neg, a, BIG))
+    x_lo = lax.select(pos, a, lax.select(neg, b, full(-BIG)))
+    x_hi = lax.select(pos, b, lax.select(neg, a, full(BIG)))
     far = (x_lo > BIG) | (x_hi < -BIG)
     empty = (zero & ((d < lo) | (d > hi))) | far
-    return jnp.where(far, -BIG, x_lo), jnp.where(far, BIG, x_hi), empty
+    return lax.select(far, full(-BIG), x_lo), lax.select(far, full(BIG), x_hi), empty
 
 
 def intersect(groups: Sequence[Rows]) -> Interval:
     """Intersection of the intervals of all rows of one level, with the binding rows.
 
-    The rows' joint axes are short (one entry per joint), so the max/min over them and the
-    binding row are taken column by column as element-wise selects, which XLA fuses with
-    the rows themselves (an array reduction, an arg-max and a gather each end a fusion: on
-    the CPU an unbatched step paid a kernel for each). The result is that of max/argmax over
-    the concatenated rows: the first binding row wins a tie, and a NaN in any row propagates
-    to the bound (and is its binding row).
+    The result is that of max/argmax over the concatenated rows: the first binding row wins
+    a tie, and a NaN in any row propagates to the bound (and is its binding row). It is
+    taken as a pairwise tree over the rows side by side: ⌈log2 m⌉ rounds of element-wise
+    selects on neighbouring blocks, which XLA fuses with the rows themselves (no array
+    reduction, arg-max or gather, each of which ends a fusion: a kernel on the CPU), in a
+    program that grows with log2 m rather than with the m rows. Invariant: a round keeps
+    the left block's row unless the right block's is NaN or strictly beyond it and the
+    left's is not NaN, so each block holds its first NaN row, else its first extreme row.
+    Each group's intervals are solved where the group is (:func:`row_interval`); only the
+    selects run on the rows side by side.
     """
     dtype = jnp.result_type(*[g.c for g in groups])
-    cols = []
+    x_los, x_his, emps, kinds, joints = [], [], [], [], []
     for g in groups:
         c = jnp.asarray(g.c, dtype)
         d, lo, hi = (jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi))
-        x_lo, x_hi, empty = row_interval(c, d, lo, hi)
-        for j in range(c.shape[-1]):
-            joint = -1 if g.kind == Kind.PATH else j
-            cols.append((x_lo[..., j], x_hi[..., j], empty[..., j], int(g.kind), joint))
-    shape = jnp.broadcast_shapes(*[col[0].shape for col in cols])
-    b = lambda x: jnp.broadcast_to(x, shape)  # noqa: E731
-    lo, hi, empty = b(cols[0][0]), b(cols[0][1]), b(cols[0][2])
-    k_lo = k_hi = jnp.full(shape, cols[0][3])
-    j_lo = j_hi = jnp.full(shape, cols[0][4])
-    for x_lo, x_hi, e, kind, joint in cols[1:]:
-        up = jnp.isnan(x_lo) | (x_lo > lo)  # strict: the first of equal rows stays binding
-        down = jnp.isnan(x_hi) | (x_hi < hi)
-        up, down = up & ~jnp.isnan(lo), down & ~jnp.isnan(hi)  # a NaN bound stays NaN
-        lo, k_lo, j_lo = jnp.where(up, x_lo, lo), jnp.where(up, kind, k_lo), jnp.where(up, joint, j_lo)
-        hi, k_hi, j_hi = jnp.where(down, x_hi, hi), jnp.where(down, kind, k_hi), jnp.where(down, joint, j_hi)
-        empty = empty | e
-    return Interval(lo, hi, (lo > hi) | empty, k_lo, j_lo, k_hi, j_hi)
+        x_lo, x_hi, e = row_interval(c, d, lo, hi)
+        x_los.append(x_lo), x_his.append(x_hi), emps.append(e)
+        m = c.shape[-1]
+        kinds += [int(g.kind)] * m
+        joints += [-1] * m if g.kind == Kind.PATH else list(range(m))
+    shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in x_los])
+    cat = lambda xs: jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in xs], -1)  # noqa: E731
+    lo, hi, empty = cat(x_los), cat(x_his), cat(emps)
+    n = len(kinds)
+    if n >= _TAG:
+        raise ValueError(f"groups: {n} rows on one level, at most {_TAG - 1}")
+    width = 1 << max(n - 1, 0).bit_length()  # pad to a power of two: pads never bind
+    # the lower ends and the negated upper ends side by side: one tree takes the max of both
+    # (negation is exact, NaN stays NaN), each row's kind and joint as one tag,
+    # kind·_TAG + joint + 1 (pads: −1)
+    vals = jnp.stack([lo, -hi])
+    pad = [(0, 0, 0)] * vals.ndim
+    pad[-1] = (0, width - n, 0)
+    vals = lax.pad(vals, jnp.asarray(-jnp.inf, vals.dtype), pad)
+    empty = lax.pad(empty, jnp.asarray(False), pad[1:])
+    tags = np.full(width, -1)
+    tags[:n] = np.asarray(kinds) * _TAG + np.asarray(joints) + 1
+    tags = jnp.broadcast_to(jnp.asarray(tags), vals.shape)
+    while width > 1:
+        (v_l, v_r), (t_l, t_r), (e_l, e_r) = ((x[..., 0::2], x[..., 1::2]) for x in (vals, tags, empty))
+        right = ((v_r != v_r) | (v_r > v_l)) & (v_l == v_l)  # x != x: NaN
+        vals, tags, empty = lax.select(right, v_r, v_l), lax.select(right, t_r, t_l), e_l | e_r
+        width //= 2
+    lo, hi, empty, tags = vals[0, ..., 0], -vals[1, ..., 0], empty[..., 0], tags[..., 0]
+    unit = jnp.asarray(_TAG, tags.dtype)  # tags of rows are ≥ 0: lax.div/rem are floor and mod
+    kind, joint = lax.div(tags, unit), lax.rem(tags, unit) - 1
+    return Interval(lo, hi, (lo > hi) | empty, kind[0], joint[0], kind[1], joint[1])
 
 
 def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:

@@ -54,18 +54,50 @@ def _layout(leaves, offset: int = 0) -> tuple[list[_Leaf], int]:
     return out, offset
 
 
-def _unpack(x, layout: list[_Leaf], xp):
-    """The leaves of ``layout`` cut from the flat vector ``x`` (``xp``: jnp in the program,
-    np on the host, where float leaves of the flat dtype are views)."""
+def _unpack(x, layout: list[_Leaf]):
+    """The leaves of ``layout`` cut from the flat vector ``x`` in the program (on the host:
+    :class:`_HostUnpack`)."""
     out = []
     for leaf in layout:
         v = x[leaf.offset:leaf.offset + leaf.size].reshape(leaf.shape)
         if leaf.dtype == np.bool_:
-            v = xp.asarray(v != 0)  # (NumPy makes a 0-d comparison a scalar)
+            v = v != 0
         elif leaf.dtype != x.dtype:
             v = v.astype(leaf.dtype)
         out.append(v)
     return out
+
+
+class _HostUnpack:
+    """:func:`_unpack` on the host, its indices computed once: float leaves of the flat
+    dtype are views of the output vector, a 0-d one indexed with an Ellipsis (a 0-d view, not
+    a NumPy scalar); the elements of each other dtype are gathered and converted once per
+    call, its leaves views of that."""
+
+    def __init__(self, layout: list[_Leaf], flat_dtype: np.dtype):
+        groups: dict[np.dtype, list[int]] = {}
+        self._items = []
+        for leaf in layout:
+            if leaf.dtype == flat_dtype:
+                src, start = 0, leaf.offset
+            else:
+                idx = groups.setdefault(np.dtype(leaf.dtype), [])
+                src, start = 1 + list(groups).index(np.dtype(leaf.dtype)), len(idx)
+                idx.extend(range(leaf.offset, leaf.offset + leaf.size))
+            if leaf.shape == ():
+                index = (start, Ellipsis)
+            elif len(leaf.shape) == 1:
+                index = slice(start, start + leaf.size)
+            else:
+                index = None
+            self._items.append((src, index, start, leaf))
+        self._groups = [(d, np.asarray(i, np.intp)) for d, i in groups.items()]
+
+    def __call__(self, x: np.ndarray) -> list[np.ndarray]:
+        srcs = [x] + [x[i] != 0 if d == np.bool_ else x[i].astype(d) for d, i in self._groups]
+        return [srcs[src][index] if index is not None
+                else srcs[src][start:start + leaf.size].reshape(leaf.shape)
+                for src, index, start, leaf in self._items]
 
 
 class CompiledStep:
@@ -113,15 +145,16 @@ class CompiledStep:
             raise TypeError("state: scaler_step returns a state of another structure than the example")
         o_leaves, self._o_tree = jax.tree.flatten((next_state, sample))
         self._o_layout, n_out = _layout(o_leaves)
+        self._unpack_out = _HostUnpack(self._o_layout, dtype)
         for a, b in zip(self._s_layout, self._o_layout[:len(self._s_layout)], strict=True):
             if a.shape != b.shape or a.dtype != b.dtype:
                 raise TypeError(f"state: compiled for leaves {a.shape} {a.dtype}, the step returns {b.shape} {b.dtype}")
         s_tree, m_tree, s_layout, m_layout = self._s_tree, self._m_tree, self._s_layout, self._m_layout
 
         def flat_step(xs, x):
-            s = jax.tree.unflatten(s_tree, _unpack(xs, s_layout, jnp))
+            s = jax.tree.unflatten(s_tree, _unpack(xs, s_layout))
             ref = Reference(*(x[n_s + i] for i in range(4)))
-            m = () if m_tree is None else (jax.tree.unflatten(m_tree, _unpack(x, m_layout, jnp)),)
+            m = () if m_tree is None else (jax.tree.unflatten(m_tree, _unpack(x, m_layout)),)
             sc = dataclasses.replace(scaler, estimator=dataclasses.replace(est, psi=x[n_s + 4]))
             out = jax.tree.leaves(planned_step(sc, plan, s, ref, *m))
             return jnp.concatenate([jnp.ravel(v).astype(dtype) for v in out])
@@ -183,7 +216,7 @@ class CompiledStep:
             for v, leaf in zip(jax.tree.leaves(measurement), self._m_layout, strict=True):
                 x[leaf.offset:leaf.offset + leaf.size] = np.ravel(v)
         out = np.asarray(self.compiled(x))
-        next_state, sample = jax.tree.unflatten(self._o_tree, _unpack(out, self._o_layout, np))
+        next_state, sample = jax.tree.unflatten(self._o_tree, self._unpack_out(out))
         next_state = with_plan(next_state, self._plan)
         self._last = (next_state, out[:n_s])
         return next_state, sample

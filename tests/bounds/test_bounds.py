@@ -121,8 +121,10 @@ def test_limit_validation_names_the_argument():
 def _reference_intersection(groups):
     """max/argmax over the concatenated rows in numpy (first row wins a tie, NaN wins)."""
     lo_cols, hi_cols, kinds, joints = [], [], [], []
+    shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
     for g in groups:
-        c, d = np.asarray(g.c, float), np.asarray(g.d, float)
+        c = np.broadcast_to(np.asarray(g.c, float), shape + np.shape(g.c)[-1:])
+        d = np.broadcast_to(np.asarray(g.d, float), c.shape)
         lo, hi = np.broadcast_to(g.lo, c.shape), np.broadcast_to(g.hi, c.shape)
         with np.errstate(divide="ignore", invalid="ignore"):
             a, b = (lo - d) / c, (hi - d) / c
@@ -157,3 +159,37 @@ def test_intersection_and_binding_rows_match_max_argmax_with_ties_and_nan(seed):
         want = _reference_intersection(groups)
         for x, y in zip((got.lo, got.hi, got.kind_lo, got.joint_lo, got.kind_hi, got.joint_hi), want, strict=True):
             np.testing.assert_array_equal(np.asarray(x), y)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_intersection_of_many_groups_of_other_shapes(seed):
+    """The tree over the rows: any number of rows (1 to ~60, not a power of two), groups of
+    different batch shapes broadcast together, ties (±0 among them) and NaN: the same bounds,
+    binding rows and empty flags as max/argmax over the concatenated rows."""
+    rng = np.random.default_rng(100 + seed)
+    kinds = [_bounds.Kind.PATH, _bounds.Kind.VELOCITY, _bounds.Kind.TORQUE, _bounds.Kind.JERK_MARGIN]
+    for trial in range(10):
+        groups = []
+        for _ in range(rng.integers(1, 9)):
+            m = int(rng.integers(1, 8))
+            lead = [(), (4,), (3, 4)][rng.integers(3)]
+            c = np.round(rng.normal(size=lead + (m,)) * (rng.uniform(size=lead + (m,)) > 0.2))
+            d = np.round(rng.normal(size=lead + (m,)), 1) * rng.choice([1.0, -1.0], lead + (m,))
+            if trial % 3 == 0:
+                d[rng.uniform(size=d.shape) < 0.1] = np.nan
+            lo, hi = -np.round(rng.uniform(0.0, 2, m), 1), np.round(rng.uniform(0.0, 2, m), 1)
+            groups.append(_bounds.Rows(kinds[rng.integers(len(kinds))], jnp.asarray(c), jnp.asarray(d),
+                                       jnp.asarray(lo), jnp.asarray(hi)))
+        got = _bounds.intersect(groups)
+        lo, hi, k_lo, j_lo, k_hi, j_hi = _reference_intersection(groups)
+        shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
+        for x, y in zip((got.lo, got.hi, got.kind_lo, got.joint_lo, got.kind_hi, got.joint_hi),
+                        (lo, hi, k_lo, j_lo, k_hi, j_hi), strict=True):
+            assert np.shape(x) == shape
+            np.testing.assert_array_equal(np.asarray(x), np.broadcast_to(y, shape))
+        want_empty = np.broadcast_to(lo > hi, shape).copy()
+        for g in groups:
+            c, d = np.broadcast_to(np.asarray(g.c), shape + np.shape(g.c)[-1:]), np.asarray(g.d)
+            d = np.broadcast_to(d, c.shape)
+            want_empty |= ((c == 0) & ((d < np.asarray(g.lo)) | (d > np.asarray(g.hi)))).any(-1)
+        np.testing.assert_array_equal(np.asarray(got.empty), want_empty)

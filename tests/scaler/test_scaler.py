@@ -149,6 +149,15 @@ def test_online_step_matches_scale():
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
         assert isinstance(x, np.ndarray) and x.dtype == np.asarray(y).dtype
         np.testing.assert_array_equal(x, y)
+    # every leaf (binding kinds and joints, empty flags, the look-ahead's watch point) as the
+    # jitted step gives it: shape, dtype, value
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(step(sc, st, ref)), strict=True):
+        y = np.asarray(y)
+        assert x.shape == y.shape and x.dtype == y.dtype
+        if np.issubdtype(y.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        else:
+            np.testing.assert_array_equal(x, y)
     with pytest.raises(TypeError, match="measurement"):
         fast(st, ref, object())
     with pytest.raises(TypeError, match=r"state\.t: compiled for float64"):  # a state of another dtype
