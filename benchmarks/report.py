@@ -113,7 +113,9 @@ def section_latency(res: dict) -> list[str]:
              "`jax_cpu_enable_async_dispatch` off; all five limits with the model's torque rows; look-ahead 16 "
              "with the 512-point plan where it is on. Ruckig: one `update` per cycle of a state-to-target "
              "motion with the same joints and kinematic limits (it plans kinematic limits only). Medians and "
-             "p99 in µs; kernels: the compiled step's top-level kernels."]
+             "p99 in µs; kernels: the compiled step's top-level kernels (a loop counts once). Variant "
+             "`compile_step`: the form `js.compile_step` picks (in its one-trip loop only under XLA's "
+             "small-while-loop threshold); `compile_step-loop`: in the loop; `compile_step-noloop`: without."]
     for name in ("step_latency_cpu.json", "step_latency_cpu_small_loops.json"):
         if name in res:
             r = res[name]

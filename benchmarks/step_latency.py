@@ -69,7 +69,7 @@ def problem(name: str, lookahead: int, dynamics: str = "rnea", curve: int = 0) -
 
 
 RAW: dict[str, list[float]] = {}  # variant label → latencies in µs (for --json / --plot)
-SMALL_CALLS: dict[bool, int] = {}  # compile_step's loop → loops XLA:CPU emitted as one call each (entry)
+SMALL_CALLS: dict[str, int] = {}  # "last": loops XLA:CPU emitted as one call each (the last compile_step's entry)
 
 
 def stats(ns: list[int]) -> tuple[float, float]:
@@ -118,9 +118,10 @@ def time_aot(scaler: js.Scaler, steps: int) -> tuple[float, float]:
     return _loop(scaler, steps, lambda state, k: comp(state, np.float64(k * 1e-3)))
 
 
-def time_compile_step(scaler: js.Scaler, steps: int, loop: bool = True) -> tuple[float, float, int]:
-    """``js.compile_step`` (``loop=False``: without its one-trip loop): the control loop's
-    own u_d sample passed as plain floats. Also returns the entry's kernel count."""
+def time_compile_step(scaler: js.Scaler, steps: int, loop: bool | None = None) -> tuple[float, float, int]:
+    """``js.compile_step`` (its own choice of form; ``loop=False``: without the one-trip
+    loop, True: with it): the control loop's own u_d sample passed as plain floats. Also
+    returns the entry's kernel count."""
     step = CompiledStep(scaler, js.scaler_init(scaler), loop=loop)
     u_end = float(scaler.path.u_end)
 
@@ -129,7 +130,7 @@ def time_compile_step(scaler: js.Scaler, steps: int, loop: bool = True) -> tuple
 
     hlo = step.compiled.as_text()
     entry = hlo[hlo.index("ENTRY"):]
-    SMALL_CALLS[loop] = entry[:entry.index("\n}")].count('xla_cpu_small_call="true"')
+    SMALL_CALLS["last"] = entry[:entry.index("\n}")].count('xla_cpu_small_call="true"')
     return (*_loop(scaler, steps, call), count_kernels(hlo))
 
 
@@ -202,7 +203,7 @@ def main() -> None:
     ap.add_argument("--curve", type=int, default=0,
                     help="points of the path's plan (js.Lookahead.curve_points) where the look-ahead is on; 0: none")
     ap.add_argument("--variants", nargs="*", default=["jit", "aot", "compile_step", "compile_step-noloop"],
-                    choices=["jit", "aot", "compile_step", "compile_step-noloop"])
+                    choices=["jit", "aot", "compile_step", "compile_step-noloop", "compile_step-loop"])
     ap.add_argument("--sync", action="store_true", help="jax_cpu_enable_async_dispatch off")
     ap.add_argument("--small-loops", action="store_true", help="XLA:CPU's small-while-loop threshold high")
     ap.add_argument("--json", help="write the results here")
@@ -218,7 +219,8 @@ def main() -> None:
     print("| robot | dynamics | look-ahead | variant | median µs | p99 µs | kernels |")
     print("|---|---|---|---|---|---|---|")
     fns = {"jit": time_jit, "aot": time_aot, "compile_step": time_compile_step,
-           "compile_step-noloop": lambda sc, n: time_compile_step(sc, n, loop=False)}
+           "compile_step-noloop": lambda sc, n: time_compile_step(sc, n, loop=False),
+           "compile_step-loop": lambda sc, n: time_compile_step(sc, n, loop=True)}
 
     def record(name, dyn, la, variant, med, p99, kernels=None):
         print(f"| {name} | {dyn} | {la} | {variant} | {med:.1f} | {p99 if p99 is None else f'{p99:.1f}'} | "
@@ -235,7 +237,7 @@ def main() -> None:
                     res = fns[variant](sc, a.steps)
                     record(name, dyn, la, variant, *res)
                     if variant.startswith("compile_step"):
-                        rows[-1]["small_calls"] = SMALL_CALLS[variant == "compile_step"]
+                        rows[-1]["small_calls"] = SMALL_CALLS["last"]
                     RAW[f"{name}/{dyn}/la{la}/{variant}"] = np.round(stats.last, 2).tolist()
                 if a.k > 0:
                     record(name, dyn, la, f"{a.k} per call (per step)", time_k(sc, a.steps, a.k), None)

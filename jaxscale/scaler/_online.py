@@ -15,6 +15,7 @@ loop that owns its process can run programs inline, before JAX's first computati
 from __future__ import annotations
 
 import dataclasses
+import os
 import warnings
 from typing import Any, NamedTuple
 
@@ -109,12 +110,18 @@ class CompiledStep:
 
     The results are NumPy arrays (already computed: nothing to block on). ``compiled`` is
     the JAX executable (``compiled.as_text()``: its optimised HLO); ``flat_dtype`` the dtype
-    of its one input and one output vector. ``loop=False`` compiles the step without the
-    one-trip while loop around it (for comparisons).
+    of its one input and one output vector. ``loop``: compile the step inside a one-trip
+    while loop (True), as it is (False), or (None) inside one exactly where XLA_FLAGS sets
+    XLA:CPU's small-while-loop byte threshold
+    (``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=N``), which makes
+    XLA emit the loop as one call; without it the loop only moves the step's loop-invariant parts
+    out into kernels of their own. ``loop`` is the form chosen.
     """
 
-    def __init__(self, scaler: Scaler, state: ScalerState, measurement=None, loop: bool = True):
+    def __init__(self, scaler: Scaler, state: ScalerState, measurement=None, loop: bool | None = None):
         check_scaler(scaler)
+        loop = small_loops() if loop is None else bool(loop)
+        self.loop = loop
         dtype = np.dtype(jnp.result_type(state.filter.u))
         self.flat_dtype = dtype
         # The path's plan is a constant of the program (it does not change from step to
@@ -162,13 +169,15 @@ class CompiledStep:
         def program(x):
             # The step inside a while loop whose trip count (1) is read at run time, the state
             # carried: XLA:CPU can then emit the whole step as one kernel (a "small" while
-            # loop, below its byte threshold) instead of a sequence of ~10² kernels.
+            # loop, below its byte threshold) instead of a sequence of ~10² kernels. Below no
+            # threshold it runs the body's kernels as the plain step would, after the
+            # loop-invariant ones XLA hoisted out of it (measured 6–13 % slower).
             def body(c):
                 i, xs, _ = c
                 out = flat_step(xs, x)
                 return i + 1, out[:n_s], out
 
-            if not loop:  # the step as it is (for comparisons)
+            if not loop:  # the step as it is
                 return flat_step(x[:n_s], x)
             trips = x[n_in].astype(jnp.int32)
             init = (jnp.int32(0), x[:n_s], jnp.zeros(n_out, dtype))
@@ -220,6 +229,14 @@ class CompiledStep:
         next_state = with_plan(next_state, self._plan)
         self._last = (next_state, out[:n_s])
         return next_state, sample
+
+
+def small_loops() -> bool:
+    """Whether XLA_FLAGS sets XLA:CPU's small-while-loop byte threshold
+    (``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=N``), under which
+    XLA:CPU emits a while loop as one call: the form :class:`CompiledStep` picks by default.
+    XLA reads the flags when JAX starts its CPU backend, so set them before that."""
+    return "xla_cpu_small_while_loop_byte_threshold" in os.environ.get("XLA_FLAGS", "")
 
 
 def _same(a, b) -> bool:

@@ -193,3 +193,26 @@ def test_float32_scale_runs_and_meets_limits():
         x = np.asarray(x[:n])
         assert np.max((x - np.asarray(lim_.hi)) / span) <= 1e-3
         assert np.max((np.asarray(lim_.lo) - x) / span) <= 1e-3
+
+
+def test_compile_step_picks_its_form_by_the_small_loop_threshold(monkeypatch):
+    """The one-trip loop only where XLA_FLAGS sets XLA:CPU's small-while-loop threshold (else
+    the loop only adds the kernels XLA hoists out of it); both forms give the same step."""
+    from jaxscale.scaler._online import CompiledStep, small_loops
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+    assert not small_loops()
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000")
+    assert small_loops()
+    sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(RP_LIMITS), dt=1e-3)  # kinematic: compiles fast
+    st = js.scaler_init(sc)
+    assert CompiledStep(sc, st).loop
+    forms = [CompiledStep(sc, st, loop=loop) for loop in (True, False)]
+    assert [f.loop for f in forms] == [True, False]
+    states = [st, st]
+    for k in range(50):
+        ref = js.Reference(0.02 * k, 1.0, 0.0)
+        out = [f(s, ref) for f, s in zip(forms, states, strict=True)]
+        for x, y in zip(jax.tree.leaves(out[0]), jax.tree.leaves(out[1]), strict=True):
+            np.testing.assert_allclose(np.asarray(x, float), np.asarray(y, float), rtol=1e-12, atol=1e-12)
+        states = [o[0] for o in out]
