@@ -171,7 +171,7 @@ class CompiledStep:
             # carried: XLA:CPU can then emit the whole step as one kernel (a "small" while
             # loop, below its byte threshold) instead of a sequence of ~10² kernels. Below no
             # threshold it runs the body's kernels as the plain step would, after the
-            # loop-invariant ones XLA hoisted out of it (measured 6–13 % slower).
+            # loop-invariant ones XLA hoisted out of it (hence small_loops() picks the form).
             def body(c):
                 i, xs, _ = c
                 out = flat_step(xs, x)

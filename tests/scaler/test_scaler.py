@@ -206,8 +206,7 @@ def test_compile_step_picks_its_form_by_the_small_loop_threshold(monkeypatch):
     assert small_loops()
     sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(RP_LIMITS), dt=1e-3)  # kinematic: compiles fast
     st = js.scaler_init(sc)
-    assert CompiledStep(sc, st).loop
-    forms = [CompiledStep(sc, st, loop=loop) for loop in (True, False)]
+    forms = [CompiledStep(sc, st), CompiledStep(sc, st, loop=False)]  # the flag's choice, and forced
     assert [f.loop for f in forms] == [True, False]
     states = [st, st]
     for k in range(50):
