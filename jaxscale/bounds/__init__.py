@@ -35,6 +35,7 @@ from ._rows import (
     report_of,
     resolve_crossed,
     row_interval,
+    rows_contain,
 )
 from ._sources import Source, sources
 from ._tool import ToolSource, tool_rows
@@ -93,6 +94,7 @@ __all__ = [
     "report_of",
     "resolve_crossed",
     "row_interval",
+    "rows_contain",
     "sources",
     "speed_terms",
     "tool_rows",

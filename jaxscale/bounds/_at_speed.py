@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from ._config import Config
 from ._levels import At
 from ._limits import BIG
-from ._rows import Rows, intersect
+from ._rows import Rows, intersect, rows_contain
 from ._sources import gather, jerk_rows_at_speed, model_terms, sources
 
 
@@ -43,9 +43,20 @@ def authority_rows(scaler: Config, d, v, st):
     return [r._replace(lo=jnp.where(off, -jnp.inf, r.lo), hi=jnp.where(off, jnp.inf, r.hi)) for r in margin]
 
 
-def acc_interval(scaler: Config, d, v, st):
-    """Acceleration interval along the path at speed v (model-based), for the feasibility test:
+def acc_rows(scaler: Config, d, v, st):
+    """The rows of the acceleration interval along the path at speed v (model-based):
     joint acceleration, path and torque rows, and the jerk-margin rows."""
     zero = jnp.zeros_like(v)
     rows = gather(sources(scaler), At(d, v, zero, model_terms(scaler, d, v, zero, st, rate=False))).acc
-    return intersect(rows + authority_rows(scaler, d, v, st))
+    return rows + authority_rows(scaler, d, v, st)
+
+
+def acc_interval(scaler: Config, d, v, st):
+    """Acceleration interval along the path at speed v (model-based, :func:`acc_rows`)."""
+    return intersect(acc_rows(scaler, d, v, st))
+
+
+def acc_holds(scaler: Config, d, v, st, m):
+    """Whether the acceleration interval at speed v (:func:`acc_interval`) holds [−m, m], m ≥ 0:
+    the feasibility test, row by row (:func:`~jaxscale.bounds.rows_contain`)."""
+    return rows_contain(acc_rows(scaler, d, v, st), m)

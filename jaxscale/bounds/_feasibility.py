@@ -6,7 +6,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .._util.loops import rounds
-from ._at_speed import acc_interval
+from ._at_speed import acc_holds, acc_interval
 from ._config import Config
 from ._levels import At
 from ._limits import BIG
@@ -36,9 +36,8 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
     iv0 = acc_interval(scaler, d, zero, st)
     m = scaler.estimator.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
 
-    def ok(v):
-        iv = acc_interval(scaler, d, v, st)
-        return (iv.lo <= -m) & (iv.hi >= m) & ~iv.empty
+    def ok(v):  # the interval at v holds [−m, m] (m ≥ 0 where the result is used)
+        return acc_holds(scaler, d, v, st, m)
 
     def halve_exponent(c):
         e_lo, e_hi = c
@@ -66,8 +65,7 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
     # themselves admit ü = 0 at that speed (a nonempty interval holding 0): the margin is
     # waived down to the creep speed, never the rows.
     v_c = jnp.minimum(v_max, CREEP)
-    iv_c = acc_interval(scaler, d, v_c, st)
-    creep = (iv_c.lo <= 0.0) & (iv_c.hi >= 0.0) & ~iv_c.empty
+    creep = acc_holds(scaler, d, v_c, st, zero)
     v = jnp.where(creep, jnp.maximum(v, v_c), v)
     return jnp.where(scaler.estimator.feasibility_margin < 0, v_max, v)
 

@@ -112,18 +112,20 @@ def row_interval(c, d, lo, hi):
     admissible x all lie beyond ±BIG (the "no limit" value) is that c = 0 case, returned as
     (−BIG, BIG, empty): such a c is rounding noise on a coefficient that is zero (a joint at
     an inflection of its path, f'' = 0), and the row, violated at every x a filter can reach,
-    bounds nothing.
+    bounds nothing. A row with a NaN among c, d, lo, hi gives NaN ends (which
+    :func:`intersect` carries to the bound), whatever c is.
     """
     c, d, lo, hi = jnp.broadcast_arrays(c, d, lo, hi)
     dtype = jnp.result_type(float, c, d, lo, hi)  # (float: a row of integers is solved in floats)
     c, d, lo, hi = (x.astype(dtype) for x in (c, d, lo, hi))
     full = lambda v: lax.full_like(c, v)  # noqa: E731
     pos, neg = c > 0, c < 0
-    zero = ~(pos | neg)
-    cs = lax.select(zero, full(1.0), c)
+    zero = ~(pos | neg)  # c = 0, or c NaN
+    cs = lax.select(c == 0, full(1.0), c)  # a NaN c stays: a and b NaN
     a, b = (lo - d) / cs, (hi - d) / cs
-    x_lo = lax.select(pos, a, lax.select(neg, b, full(-BIG)))
-    x_hi = lax.select(pos, b, lax.select(neg, a, full(BIG)))
+    # c = 0: unbounded, unless a NaN term made a or b NaN (x == x: not NaN); c NaN: a, b
+    x_lo = lax.select(pos, a, lax.select(neg, b, lax.select(a == a, full(-BIG), a)))
+    x_hi = lax.select(pos, b, lax.select(neg, a, lax.select(b == b, full(BIG), b)))
     far = (x_lo > BIG) | (x_hi < -BIG)
     empty = (zero & ((d < lo) | (d > hi))) | far
     return lax.select(far, full(-BIG), x_lo), lax.select(far, full(BIG), x_hi), empty
@@ -180,6 +182,27 @@ def intersect(groups: Sequence[Rows]) -> Interval:
     unit = jnp.asarray(_TAG, tags.dtype)  # tags of rows are ≥ 0: lax.div/rem are floor and mod
     kind, joint = lax.div(tags, unit), lax.rem(tags, unit) - 1
     return Interval(lo, hi, (lo > hi) | empty, kind[0], joint[0], kind[1], joint[1])
+
+
+def rows_contain(groups: Sequence[Rows], m) -> Array:
+    """Whether the intersection of the rows of one level holds [−m, m] (m ≥ 0, batch-shaped):
+    every row's admissible interval (:func:`row_interval`) holds it and none is empty.
+
+    Invariant: for m ≥ 0 this is ``iv.lo <= -m & iv.hi >= m & ~iv.empty`` of
+    ``iv = intersect(groups)`` (a NaN row holds nothing), with the rows solved as there,
+    taken row by row: an AND over the rows instead of the max/min and binding tags.
+    """
+    dtype = jnp.result_type(*[g.c for g in groups])
+    m = jnp.asarray(m, dtype)[..., None]
+    parts = [[], [], [], []]
+    for g in groups:
+        c = jnp.asarray(g.c, dtype)
+        for part, x in zip(parts, (c, *(jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi)))):
+            part.append(x)
+    shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in parts[0]], m.shape[:-1])
+    c, d, lo, hi = (jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in p], -1) for p in parts)
+    x_lo, x_hi, e = row_interval(c, d, lo, hi)
+    return jnp.all((x_lo <= -m) & (x_hi >= m) & ~e, axis=-1)
 
 
 def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:

@@ -119,7 +119,8 @@ def test_limit_validation_names_the_argument():
 
 
 def _reference_intersection(groups):
-    """max/argmax over the concatenated rows in numpy (first row wins a tie, NaN wins)."""
+    """max/argmax over the concatenated rows in numpy (first row wins a tie, NaN wins; a row
+    with a NaN term is NaN, its c zero or not)."""
     lo_cols, hi_cols, kinds, joints = [], [], [], []
     shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
     for g in groups:
@@ -128,8 +129,9 @@ def _reference_intersection(groups):
         lo, hi = np.broadcast_to(g.lo, c.shape), np.broadcast_to(g.hi, c.shape)
         with np.errstate(divide="ignore", invalid="ignore"):
             a, b = (lo - d) / c, (hi - d) / c
-        lo_cols.append(np.where(c > 0, a, np.where(c < 0, b, -_bounds.BIG)))
-        hi_cols.append(np.where(c > 0, b, np.where(c < 0, a, _bounds.BIG)))
+        nan = np.isnan(c) | np.isnan(d) | np.isnan(lo) | np.isnan(hi)  # a NaN row, whatever its c
+        lo_cols.append(np.where(nan, np.nan, np.where(c > 0, a, np.where(c < 0, b, -_bounds.BIG))))
+        hi_cols.append(np.where(nan, np.nan, np.where(c > 0, b, np.where(c < 0, a, _bounds.BIG))))
         kinds += [int(g.kind)] * c.shape[-1]
         joints += [-1] * c.shape[-1] if g.kind == _bounds.Kind.PATH else list(range(c.shape[-1]))
     x_lo, x_hi = np.concatenate(lo_cols, -1), np.concatenate(hi_cols, -1)
@@ -193,3 +195,67 @@ def test_intersection_of_many_groups_of_other_shapes(seed):
             d = np.broadcast_to(d, c.shape)
             want_empty |= ((c == 0) & ((d < np.asarray(g.lo)) | (d > np.asarray(g.hi)))).any(-1)
         np.testing.assert_array_equal(np.asarray(got.empty), want_empty)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_rows_contain_is_the_intersection_holding_the_margin(seed):
+    """rows_contain(groups, m) (the feasibility test) against the intersection's ends and empty
+    flag, and against numpy row by row: groups of different batch shapes, c = 0 rows (held
+    only where d is within its limits), NaN, and m exactly on an end (held: the ends are
+    closed)."""
+    rng = np.random.default_rng(200 + seed)
+    kinds = [_bounds.Kind.PATH, _bounds.Kind.ACCELERATION, _bounds.Kind.TORQUE, _bounds.Kind.JERK_MARGIN]
+    seen = set()
+    for trial in range(10):
+        groups = []
+        for _ in range(rng.integers(1, 7)):
+            m = int(rng.integers(1, 8))
+            lead = [(), (4,), (3, 4)][rng.integers(3)]
+            c = np.round(rng.normal(size=lead + (m,)) * (rng.uniform(size=lead + (m,)) > 0.2), 1)
+            d = np.round(rng.normal(size=lead + (m,)) * 0.3, 1)
+            if trial % 3 == 0:  # NaN rows (where c = 0 too, c is NaN: the row's terms are NaN)
+                nan = rng.uniform(size=d.shape) < 0.05
+                d[nan], c[nan & (c == 0)] = np.nan, np.nan
+            lo, hi = -np.round(rng.uniform(0.2, 2, m), 1), np.round(rng.uniform(0.2, 2, m), 1)
+            groups.append(_bounds.Rows(kinds[rng.integers(len(kinds))], jnp.asarray(c), jnp.asarray(d),
+                                       jnp.asarray(lo), jnp.asarray(hi)))
+        shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
+        iv = _bounds.intersect(groups)
+        margin = np.minimum(-np.asarray(iv.lo), np.asarray(iv.hi))  # an end exactly, where finite
+        for m in (np.zeros(shape), np.full(shape, 0.05), np.where(np.isfinite(margin), np.maximum(margin, 0), 0.1)):
+            got = np.asarray(_bounds.rows_contain(groups, jnp.asarray(m)))
+            assert got.shape == shape
+            want_iv = (np.asarray(iv.lo) <= -m) & (np.asarray(iv.hi) >= m) & ~np.asarray(iv.empty)
+            np.testing.assert_array_equal(got, want_iv)
+            want, tie = np.ones(shape, bool), np.zeros(shape, bool)
+            for g in groups:
+                c = np.broadcast_to(np.asarray(g.c), shape + np.shape(g.c)[-1:])
+                d = np.broadcast_to(np.asarray(g.d), c.shape)
+                ends = [c * s * m[..., None] + d for s in (-1.0, 1.0)]  # the row at ü = ∓m
+                with np.errstate(invalid="ignore"):
+                    held = np.all([(e >= np.asarray(g.lo)) & (e <= np.asarray(g.hi)) for e in ends], 0)
+                    near = [np.abs(e - b) < 1e-9 for e in ends for b in (np.asarray(g.lo), np.asarray(g.hi))]
+                want &= held.all(-1)
+                tie |= np.any(near, 0).any(-1)
+            # the products c·(∓m) + d against the limits, away from the ends (there rounding
+            # decides, and the ends themselves are checked against the intersection above)
+            np.testing.assert_array_equal(got[~tie], want[~tie])
+            seen.update(np.unique(got).tolist())
+    assert seen == {False, True}
+
+
+def test_a_row_with_a_nan_term_makes_its_bound_nan():
+    """A NaN coefficient, or a NaN offset on a zero coefficient, used to read as "c = 0, d not
+    outside its limits": the row bounded nothing and the NaN was lost. Now the bound it
+    would set is NaN (and reported as binding), so the step's NaN check sees it."""
+    ok = _bounds.Rows(_bounds.Kind.ACCELERATION, jnp.asarray([1.0, 2.0]), jnp.asarray([0.0, 0.0]),
+                      jnp.asarray([-1.0, -1.0]), jnp.asarray([1.0, 1.0]))
+    for c, d in ((np.nan, 0.0), (0.0, np.nan), (np.nan, np.nan)):
+        bad = _bounds.Rows(_bounds.Kind.TORQUE, jnp.asarray([c]), jnp.asarray([d]), jnp.asarray([-1.0]),
+                           jnp.asarray([1.0]))
+        iv = _bounds.intersect([ok, bad])
+        assert np.isnan(iv.lo) and np.isnan(iv.hi)
+        assert int(iv.kind_lo) == int(iv.kind_hi) == _bounds.Kind.TORQUE
+        assert not bool(_bounds.rows_contain([ok, bad], 0.0))
+    iv = _bounds.intersect([ok])
+    assert float(iv.lo) == -0.5 and float(iv.hi) == 0.5 and bool(_bounds.rows_contain([ok], 0.5))
