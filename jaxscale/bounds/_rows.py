@@ -190,7 +190,9 @@ def rows_contain(groups: Sequence[Rows], m) -> Array:
 
     Invariant: for m ≥ 0 this is ``iv.lo <= -m & iv.hi >= m & ~iv.empty`` of
     ``iv = intersect(groups)`` (a NaN row holds nothing), with the rows solved as there,
-    taken row by row: an AND over the rows instead of the max/min and binding tags.
+    taken row by row: an AND over the rows side by side instead of the max/min and binding
+    tags, as a pairwise tree of elementwise ANDs (like :func:`intersect`'s selects, no
+    array reduction).
     """
     dtype = jnp.result_type(*[g.c for g in groups])
     m = jnp.asarray(m, dtype)[..., None]
@@ -202,7 +204,16 @@ def rows_contain(groups: Sequence[Rows], m) -> Array:
     shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in parts[0]], m.shape[:-1])
     c, d, lo, hi = (jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in p], -1) for p in parts)
     x_lo, x_hi, e = row_interval(c, d, lo, hi)
-    return jnp.all((x_lo <= -m) & (x_hi >= m) & ~e, axis=-1)
+    held = (x_lo <= -m) & (x_hi >= m) & ~e
+    n = held.shape[-1]
+    width = 1 << max(n - 1, 0).bit_length()
+    pad = [(0, 0, 0)] * held.ndim
+    pad[-1] = (0, width - n, 0)
+    held = lax.pad(held, jnp.asarray(True), pad)
+    while width > 1:
+        held = held[..., 0::2] & held[..., 1::2]
+        width //= 2
+    return held[..., 0]
 
 
 def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
