@@ -148,28 +148,22 @@ def intersect(groups: Sequence[Rows]) -> Interval:
     dtype = jnp.result_type(*[g.c for g in groups])
     x_los, x_his, emps, kinds, joints = [], [], [], [], []
     for g in groups:
-        c = jnp.asarray(g.c, dtype)
-        d, lo, hi = (jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi))
-        x_lo, x_hi, e = row_interval(c, d, lo, hi)
+        x_lo, x_hi, e = row_interval(*_clipped(g, dtype))
         x_los.append(x_lo), x_his.append(x_hi), emps.append(e)
-        m = c.shape[-1]
+        m = x_lo.shape[-1]
         kinds += [int(g.kind)] * m
         joints += [-1] * m if g.kind == Kind.PATH else list(range(m))
     shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in x_los])
-    cat = lambda xs: jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in xs], -1)  # noqa: E731
-    lo, hi, empty = cat(x_los), cat(x_his), cat(emps)
+    lo, hi, empty = (_side_by_side(xs, shape) for xs in (x_los, x_his, emps))
     n = len(kinds)
     if n >= _TAG:
         raise ValueError(f"groups: {n} rows on one level, at most {_TAG - 1}")
-    width = 1 << max(n - 1, 0).bit_length()  # pad to a power of two: pads never bind
+    width = _pow2(n)  # padded to a power of two: pads never bind
     # the lower ends and the negated upper ends side by side: one tree takes the max of both
     # (negation is exact, NaN stays NaN), each row's kind and joint as one tag,
     # kind·_TAG + joint + 1 (pads: −1)
-    vals = jnp.stack([lo, -hi])
-    pad = [(0, 0, 0)] * vals.ndim
-    pad[-1] = (0, width - n, 0)
-    vals = lax.pad(vals, jnp.asarray(-jnp.inf, vals.dtype), pad)
-    empty = lax.pad(empty, jnp.asarray(False), pad[1:])
+    vals = _pad_last(jnp.stack([lo, -hi]), width, jnp.asarray(-jnp.inf, lo.dtype))
+    empty = _pad_last(empty, width, jnp.asarray(False))
     tags = np.full(width, -1)
     tags[:n] = np.asarray(kinds) * _TAG + np.asarray(joints) + 1
     tags = jnp.broadcast_to(jnp.asarray(tags), vals.shape)
@@ -196,24 +190,39 @@ def rows_contain(groups: Sequence[Rows], m) -> Array:
     """
     dtype = jnp.result_type(*[g.c for g in groups])
     m = jnp.asarray(m, dtype)[..., None]
-    parts = [[], [], [], []]
-    for g in groups:
-        c = jnp.asarray(g.c, dtype)
-        for part, x in zip(parts, (c, *(jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi)))):
-            part.append(x)
-    shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in parts[0]], m.shape[:-1])
-    c, d, lo, hi = (jnp.concatenate([jnp.broadcast_to(x, shape + x.shape[-1:]) for x in p], -1) for p in parts)
-    x_lo, x_hi, e = row_interval(c, d, lo, hi)
-    held = (x_lo <= -m) & (x_hi >= m) & ~e
-    n = held.shape[-1]
-    width = 1 << max(n - 1, 0).bit_length()
-    pad = [(0, 0, 0)] * held.ndim
-    pad[-1] = (0, width - n, 0)
-    held = lax.pad(held, jnp.asarray(True), pad)
+    terms = [_clipped(g, dtype) for g in groups]
+    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms], m.shape[:-1])
+    x_lo, x_hi, e = row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
+    width = _pow2(x_lo.shape[-1])
+    held = _pad_last((x_lo <= -m) & (x_hi >= m) & ~e, width, jnp.asarray(True))  # pads hold
     while width > 1:
         held = held[..., 0::2] & held[..., 1::2]
         width //= 2
     return held[..., 0]
+
+
+def _clipped(g: Rows, dtype) -> tuple[Array, Array, Array, Array]:
+    """A group's (c, d, lo, hi) in ``dtype``, d and the limits clipped to ±BIG and broadcast
+    to c's shape: the terms :func:`row_interval` solves."""
+    c = jnp.asarray(g.c, dtype)
+    return (c, *(jnp.broadcast_to(_finite(x, dtype), c.shape) for x in (g.d, g.lo, g.hi)))
+
+
+def _side_by_side(xs, shape) -> Array:
+    """Arrays (..., m_i) broadcast to the batch ``shape`` and joined along the rows."""
+    return jnp.concatenate([jnp.broadcast_to(x, tuple(shape) + x.shape[-1:]) for x in xs], -1)
+
+
+def _pow2(n: int) -> int:
+    """The least power of two ≥ n (1 for n ≤ 1)."""
+    return 1 << max(n - 1, 0).bit_length()
+
+
+def _pad_last(x, width: int, fill) -> Array:
+    """``x`` padded with ``fill`` along its last axis to ``width`` entries."""
+    pad = [(0, 0, 0)] * x.ndim
+    pad[-1] = (0, width - x.shape[-1], 0)
+    return lax.pad(x, fill, pad)
 
 
 def report_of(vel: Sequence[Rows], acc: Sequence[Rows], jerk: Sequence[Rows]) -> BoundsReport:
