@@ -36,6 +36,7 @@ from ._rows import (
     resolve_crossed,
     row_interval,
     rows_contain,
+    rows_margin,
 )
 from ._sources import Source, sources
 from ._tool import ToolSource, tool_rows
@@ -95,6 +96,7 @@ __all__ = [
     "resolve_crossed",
     "row_interval",
     "rows_contain",
+    "rows_margin",
     "sources",
     "speed_terms",
     "tool_rows",

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from ._config import Config
 from ._levels import At
 from ._limits import BIG
-from ._rows import Rows, intersect, rows_contain
+from ._rows import Rows, intersect, lower_end, rows_contain
 from ._sources import gather, jerk_rows_at_speed, model_terms, sources
 
 
@@ -54,6 +54,11 @@ def acc_rows(scaler: Config, d, v, st):
 def acc_interval(scaler: Config, d, v, st):
     """Acceleration interval along the path at speed v (model-based, :func:`acc_rows`)."""
     return intersect(acc_rows(scaler, d, v, st))
+
+
+def acc_lower(scaler: Config, d, v, st):
+    """S⁻ at speed v alone: the lower end of :func:`acc_interval` (:func:`~jaxscale.bounds._rows.lower_end`)."""
+    return lower_end(acc_rows(scaler, d, v, st))
 
 
 def acc_holds(scaler: Config, d, v, st, m):

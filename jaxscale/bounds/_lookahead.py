@@ -10,13 +10,13 @@ import jax.numpy as jnp
 from jax import lax
 
 from ..path import path_derivatives
-from ._at_speed import acc_interval, jerk_rows_at
+from ._at_speed import acc_interval, acc_lower, jerk_rows_at
 from ._braking import max_speed_to_brake
 from ._config import Config
 from ._curve import Plan, curve_bound, curve_targets, table_terms
 from ._feasibility import velocity_bound
 from ._point import Point
-from ._rows import BoundsReport, Kind, Rows, intersect, lower_du_max, tag
+from ._rows import BoundsReport, Kind, Rows, intersect, lower_du_max, rows_margin, tag
 from ._sources import speed_terms_of
 
 Array = jax.Array
@@ -246,12 +246,13 @@ def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
     return Preview(ui, delta, d_pts, st_pts, w, peak_hi, peak_joint, rows_now, betas_now, targets)
 
 
-def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool):
+def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool, full: bool = True):
     """Phase 3: the largest speed at u_{k+1} that brakes to every target, with the
     authorities at the preview points taken at the speed braking passes them with: at most
     their w and ``v_cap``, the highest speed the motion can have when braking starts.
 
-    Returns (that speed, S⁻ at the points, (S⁺, empty, binding joints of S⁻ and S⁺) there).
+    Returns (that speed, S⁻ at the points, (S⁺, empty, binding joints of S⁻ and S⁺) there);
+    ``full=False``: S⁻ alone (the rest None), the speed unchanged.
     """
     safety, tiny = scaler.estimator.lookahead.safety, s.tiny
     per_point = jnp.ones(pv.u.shape + (1,), s.du.dtype)
@@ -261,6 +262,8 @@ def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool):
         # the jerk-level rows as affine functions of ü
         sp = jnp.minimum(w_, v_cap)
         rows, betas = jerk_rows_at(scaler, d, sp, st)
+        if not full:
+            return acc_lower(scaler, d, sp, st), [tuple(r[1:]) for r in rows], betas, None
         iv = acc_interval(scaler, d, sp, st)
         return iv.lo, [tuple(r[1:]) for r in rows], betas, (iv.hi, iv.empty, iv.joint_lo, iv.joint_hi)
 
@@ -280,21 +283,22 @@ def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool):
         ahead = [r._replace(d=r.d + bt * a_) for r, bt in zip(rows, betas, strict=True)]
         now = [r._replace(c=r.c * per_point, d=r.d + bt * a_)
                for r, bt in zip(pv.rows_now, pv.betas_now, strict=True)]
-        iv, iv_now = intersect(ahead), intersect(now)
-        return jnp.minimum(jnp.minimum(-iv.lo, iv.hi), jnp.minimum(-iv_now.lo, iv_now.hi))
+        return jnp.minimum(rows_margin(ahead), rows_margin(now))
 
-    j0 = authority(jnp.zeros_like(A))
-    v = jnp.zeros_like(s.du)
-    for frac in (1.0, 0.5, 0.25):
-        A_c = frac * A
-        J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j0, authority(-A_c)), axis=0))
-        J_c = jnp.maximum(safety * J_c, tiny)
-        v_c = jnp.min(max_speed_to_brake(pv.w, pv.delta, A_c, J_c))
-        if with_curve:
-            d_g, w_g, idx, on = pv.targets
-            v_g = max_speed_to_brake(w_g, d_g, A_c[idx], J_c[idx])
-            v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf)))
-        v = jnp.maximum(v, v_c)
+    # the authorities at ü = 0 and at the three plans' −A side by side: one intersection of
+    # each row set for all four (the rows are the same, only their offsets move)
+    fracs = (1.0, 0.5, 0.25)
+    A_c = jnp.stack([frac * A for frac in fracs])
+    j_all = jax.vmap(authority)(jnp.concatenate([jnp.zeros_like(A)[None], -A_c]))
+    J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j_all[:1], j_all[1:]), axis=1))
+    J_c = jnp.maximum(safety * J_c, tiny)
+    v_c = jnp.min(max_speed_to_brake(pv.w, pv.delta, A_c, J_c), axis=1)
+    if with_curve:
+        d_g, w_g, idx, on = pv.targets
+        v_g = max_speed_to_brake(w_g, d_g, A_c[:, idx], J_c[:, idx])
+        v_c = jnp.minimum(v_c, jnp.min(jnp.where(on, v_g, jnp.inf), axis=1))
+    # the fastest of the three plans (and never below 0)
+    v = jnp.maximum(jnp.zeros_like(s.du), jnp.max(v_c))
     return v, s_lo, acc
 
 
@@ -305,9 +309,9 @@ def cap_search(scaler: Config, s: _State, b, ramp: Ramp, pv: Preview):
     min(c, v(c)) there with the curve's targets; at most the least velocity bound inside
     the ramp. Returns (the bound, and :func:`braking`'s S± at the points at that cap)."""
     v_peak = ramp.v_peak
-    v1, _, _ = braking(scaler, s, b, pv, v_peak, False)
+    v1, _, _ = braking(scaler, s, b, pv, v_peak, False, full=False)
     c1 = jnp.maximum(v_peak, v1)
-    v2, _, _ = braking(scaler, s, b, pv, c1, False)
+    v2, _, _ = braking(scaler, s, b, pv, c1, False, full=False)
     g0, g1 = v1 - v_peak, jnp.minimum(v2, c1) - c1
     den = g0 - g1
     # within [v_peak, c₁] (den > 0 only when g₀ ≥ 0 ≥ g₁); the clip only guards rounding

@@ -201,6 +201,48 @@ def rows_contain(groups: Sequence[Rows], m) -> Array:
     return held[..., 0]
 
 
+def rows_margin(groups: Sequence[Rows]) -> Array:
+    """The authority of the rows of one level: the largest m such that every row's admissible
+    interval (:func:`row_interval`) holds [−m, m], the least over the rows of min(−x_lo, x_hi)
+    (negative where some row excludes 0; NaN where a row has a NaN term).
+
+    Invariant: it is ``min(-iv.lo, iv.hi)`` of ``iv = intersect(groups)``, emptiness aside
+    (an empty row counts by its ends, as in the intersection's lo and hi), with the rows solved
+    side by side as in :func:`rows_contain` and taken as a pairwise tree of element-wise
+    minima (NaN-propagating, like the intersection's selects; no array reduction).
+    """
+    dtype = jnp.result_type(*[g.c for g in groups])
+    terms = [_clipped(g, dtype) for g in groups]
+    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms])
+    x_lo, x_hi, _ = row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
+    width = _pow2(x_lo.shape[-1])
+    m = _pad_last(jnp.minimum(-x_lo, x_hi), width, jnp.asarray(jnp.inf, x_lo.dtype))  # pads bound nothing
+    while width > 1:
+        m = jnp.minimum(m[..., 0::2], m[..., 1::2])
+        width //= 2
+    return m[..., 0]
+
+
+def lower_end(groups: Sequence[Rows]) -> Array:
+    """The lower end of the intersection of the rows of one level alone: the greatest x_lo
+    over the rows (NaN where a row has a NaN term).
+
+    Invariant: it is ``intersect(groups).lo``, with the rows solved side by side as in
+    :func:`rows_contain` and taken as a pairwise tree of element-wise maxima (NaN-propagating,
+    like the intersection's selects), without the upper end and the binding tags.
+    """
+    dtype = jnp.result_type(*[g.c for g in groups])
+    terms = [_clipped(g, dtype) for g in groups]
+    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms])
+    x_lo, _, _ = row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
+    width = _pow2(x_lo.shape[-1])
+    lo = _pad_last(x_lo, width, jnp.asarray(-jnp.inf, x_lo.dtype))  # pads bound nothing
+    while width > 1:
+        lo = jnp.maximum(lo[..., 0::2], lo[..., 1::2])
+        width //= 2
+    return lo[..., 0]
+
+
 def _clipped(g: Rows, dtype) -> tuple[Array, Array, Array, Array]:
     """A group's (c, d, lo, hi) in ``dtype``, d and the limits clipped to ±BIG and broadcast
     to c's shape: the terms :func:`row_interval` solves."""

@@ -1,11 +1,13 @@
 """Bounds estimator: rows → intervals, against brute force on a grid."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxscale as js
 from jaxscale import bounds as _bounds
+from jaxscale.bounds._rows import lower_end
 
 
 def _brute(c, d, lo, hi, grid):
@@ -242,6 +244,56 @@ def test_rows_contain_is_the_intersection_holding_the_margin(seed):
             np.testing.assert_array_equal(got[~tie], want[~tie])
             seen.update(np.unique(got).tolist())
     assert seen == {False, True}
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_rows_margin_and_lower_end_are_the_intersections(seed):
+    """rows_margin (the look-ahead's jerk authority) is min(−lo, hi) of the intersection and
+    lower_end its lo, exactly (NaN rows, c = 0 rows, ties, groups of different batch shapes),
+    also against the numpy reference; where no rows tie, their derivatives in the rows'
+    terms are the intersection's."""
+    rng = np.random.default_rng(300 + seed)
+    kinds = [_bounds.Kind.PATH, _bounds.Kind.JERK, _bounds.Kind.TORQUE_RATE, _bounds.Kind.JERK_MARGIN]
+    for trial in range(10):
+        groups = []
+        for _ in range(rng.integers(1, 7)):
+            m = int(rng.integers(1, 8))
+            lead = [(), (4,), (3, 4)][rng.integers(3)]
+            c = np.round(rng.normal(size=lead + (m,)) * (rng.uniform(size=lead + (m,)) > 0.2), 1)
+            d = np.round(rng.normal(size=lead + (m,)) * 0.5, 1)
+            if trial % 3 == 0:
+                nan = rng.uniform(size=d.shape) < 0.05
+                d[nan], c[nan & (c == 0)] = np.nan, np.nan
+            lo, hi = -np.round(rng.uniform(0.0, 2, m), 1), np.round(rng.uniform(0.0, 2, m), 1)
+            groups.append(_bounds.Rows(kinds[rng.integers(len(kinds))], jnp.asarray(c), jnp.asarray(d),
+                                       jnp.asarray(lo), jnp.asarray(hi)))
+        shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
+        iv = _bounds.intersect(groups)
+        ref_lo, ref_hi, *_ = _reference_intersection(groups)
+        margin, lower = np.asarray(_bounds.rows_margin(groups)), np.asarray(lower_end(groups))
+        assert margin.shape == lower.shape == shape
+        np.testing.assert_array_equal(margin, np.minimum(-np.asarray(iv.lo), np.asarray(iv.hi)))
+        np.testing.assert_array_equal(lower, np.asarray(iv.lo))
+        np.testing.assert_array_equal(margin, np.broadcast_to(np.minimum(-ref_lo, ref_hi), shape))
+        np.testing.assert_array_equal(lower, np.broadcast_to(ref_lo, shape))
+    # derivatives in d: continuous terms (no ties), one batch shape
+    c = jnp.asarray(rng.normal(size=(5, 6)))
+    d = jnp.asarray(rng.normal(size=(5, 6)) * 0.3)
+    lo, hi = -jnp.asarray(rng.uniform(0.5, 2, 6)), jnp.asarray(rng.uniform(0.5, 2, 6))
+
+    def rows(d_):
+        return [_bounds.Rows(_bounds.Kind.JERK, c[:, :4], d_[:, :4], lo[:4], hi[:4]),
+                _bounds.Rows(_bounds.Kind.TORQUE_RATE, c[:, 4:], d_[:, 4:], lo[4:], hi[4:])]
+
+    def via_intersect(d_):
+        iv = _bounds.intersect(rows(d_))
+        return jnp.sum(jnp.minimum(-iv.lo, iv.hi)) + jnp.sum(iv.lo ** 2)
+
+    def direct(d_):
+        return jnp.sum(_bounds.rows_margin(rows(d_))) + jnp.sum(lower_end(rows(d_)) ** 2)
+
+    np.testing.assert_allclose(jax.grad(direct)(d), jax.grad(via_intersect)(d), rtol=1e-13, atol=1e-15)
+    assert np.count_nonzero(np.asarray(jax.grad(direct)(d))) >= 5
 
 
 def test_a_row_with_a_nan_term_makes_its_bound_nan():
