@@ -188,17 +188,9 @@ def rows_contain(groups: Sequence[Rows], m) -> Array:
     tags, as a pairwise tree of elementwise ANDs (like :func:`intersect`'s selects, no
     array reduction).
     """
-    dtype = jnp.result_type(*[g.c for g in groups])
-    m = jnp.asarray(m, dtype)[..., None]
-    terms = [_clipped(g, dtype) for g in groups]
-    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms], m.shape[:-1])
-    x_lo, x_hi, e = row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
-    width = _pow2(x_lo.shape[-1])
-    held = _pad_last((x_lo <= -m) & (x_hi >= m) & ~e, width, jnp.asarray(True))  # pads hold
-    while width > 1:
-        held = held[..., 0::2] & held[..., 1::2]
-        width //= 2
-    return held[..., 0]
+    m = jnp.asarray(m, jnp.result_type(*[g.c for g in groups]))[..., None]
+    x_lo, x_hi, e = _solved(groups, m.shape[:-1])
+    return _tree((x_lo <= -m) & (x_hi >= m) & ~e, lax.bitwise_and, jnp.asarray(True))  # pads hold
 
 
 def rows_margin(groups: Sequence[Rows]) -> Array:
@@ -211,16 +203,8 @@ def rows_margin(groups: Sequence[Rows]) -> Array:
     side by side as in :func:`rows_contain` and taken as a pairwise tree of element-wise
     minima (NaN-propagating, like the intersection's selects; no array reduction).
     """
-    dtype = jnp.result_type(*[g.c for g in groups])
-    terms = [_clipped(g, dtype) for g in groups]
-    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms])
-    x_lo, x_hi, _ = row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
-    width = _pow2(x_lo.shape[-1])
-    m = _pad_last(jnp.minimum(-x_lo, x_hi), width, jnp.asarray(jnp.inf, x_lo.dtype))  # pads bound nothing
-    while width > 1:
-        m = jnp.minimum(m[..., 0::2], m[..., 1::2])
-        width //= 2
-    return m[..., 0]
+    x_lo, x_hi, _ = _solved(groups)
+    return _tree(jnp.minimum(-x_lo, x_hi), jnp.minimum, jnp.asarray(jnp.inf, x_lo.dtype))  # pads bound nothing
 
 
 def lower_end(groups: Sequence[Rows]) -> Array:
@@ -231,16 +215,28 @@ def lower_end(groups: Sequence[Rows]) -> Array:
     :func:`rows_contain` and taken as a pairwise tree of element-wise maxima (NaN-propagating,
     like the intersection's selects), without the upper end and the binding tags.
     """
+    x_lo, _, _ = _solved(groups)
+    return _tree(x_lo, jnp.maximum, jnp.asarray(-jnp.inf, x_lo.dtype))  # pads bound nothing
+
+
+def _solved(groups: Sequence[Rows], *batch) -> tuple[Array, Array, Array]:
+    """Every row of the groups solved side by side (:func:`row_interval` on the rows joined
+    along the last axis, broadcast to their batch shape and ``batch``'s): (x_lo, x_hi, empty)."""
     dtype = jnp.result_type(*[g.c for g in groups])
     terms = [_clipped(g, dtype) for g in groups]
-    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms])
-    x_lo, _, _ = row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
-    width = _pow2(x_lo.shape[-1])
-    lo = _pad_last(x_lo, width, jnp.asarray(-jnp.inf, x_lo.dtype))  # pads bound nothing
+    shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms], *batch)
+    return row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
+
+
+def _tree(x, op, fill) -> Array:
+    """``op`` (associative, element-wise) over the last axis of ``x`` as a pairwise tree:
+    padded with ``fill`` to a power of two, ⌈log2 m⌉ rounds on neighbouring entries."""
+    width = _pow2(x.shape[-1])
+    x = _pad_last(x, width, fill)
     while width > 1:
-        lo = jnp.maximum(lo[..., 0::2], lo[..., 1::2])
+        x = op(x[..., 0::2], x[..., 1::2])
         width //= 2
-    return lo[..., 0]
+    return x[..., 0]
 
 
 def _clipped(g: Rows, dtype) -> tuple[Array, Array, Array, Array]:

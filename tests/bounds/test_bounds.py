@@ -199,6 +199,26 @@ def test_intersection_of_many_groups_of_other_shapes(seed):
         np.testing.assert_array_equal(np.asarray(got.empty), want_empty)
 
 
+def _random_groups(rng, kinds, nan: bool, d_scale: float, lo_min: float) -> list:
+    """1 to 6 groups of 1 to 7 rows, batch shapes (), (4,) or (3, 4): coefficients rounded to
+    0.1 (zeros among them), offsets d_scale·N(0, 1) rounded to 0.1 (ties), two-sided limits
+    with |lo|, hi in [lo_min, 2]; ``nan``: some rows NaN (where c = 0 too, c is NaN: the row's
+    terms are NaN)."""
+    groups = []
+    for _ in range(rng.integers(1, 7)):
+        m = int(rng.integers(1, 8))
+        lead = [(), (4,), (3, 4)][rng.integers(3)]
+        c = np.round(rng.normal(size=lead + (m,)) * (rng.uniform(size=lead + (m,)) > 0.2), 1)
+        d = np.round(rng.normal(size=lead + (m,)) * d_scale, 1)
+        if nan:
+            bad = rng.uniform(size=d.shape) < 0.05
+            d[bad], c[bad & (c == 0)] = np.nan, np.nan
+        lo, hi = -np.round(rng.uniform(lo_min, 2, m), 1), np.round(rng.uniform(lo_min, 2, m), 1)
+        groups.append(_bounds.Rows(kinds[rng.integers(len(kinds))], jnp.asarray(c), jnp.asarray(d),
+                                   jnp.asarray(lo), jnp.asarray(hi)))
+    return groups
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_rows_contain_is_the_intersection_holding_the_margin(seed):
     """rows_contain(groups, m) (the feasibility test) against the intersection's ends and empty
@@ -209,18 +229,7 @@ def test_rows_contain_is_the_intersection_holding_the_margin(seed):
     kinds = [_bounds.Kind.PATH, _bounds.Kind.ACCELERATION, _bounds.Kind.TORQUE, _bounds.Kind.JERK_MARGIN]
     seen = set()
     for trial in range(10):
-        groups = []
-        for _ in range(rng.integers(1, 7)):
-            m = int(rng.integers(1, 8))
-            lead = [(), (4,), (3, 4)][rng.integers(3)]
-            c = np.round(rng.normal(size=lead + (m,)) * (rng.uniform(size=lead + (m,)) > 0.2), 1)
-            d = np.round(rng.normal(size=lead + (m,)) * 0.3, 1)
-            if trial % 3 == 0:  # NaN rows (where c = 0 too, c is NaN: the row's terms are NaN)
-                nan = rng.uniform(size=d.shape) < 0.05
-                d[nan], c[nan & (c == 0)] = np.nan, np.nan
-            lo, hi = -np.round(rng.uniform(0.2, 2, m), 1), np.round(rng.uniform(0.2, 2, m), 1)
-            groups.append(_bounds.Rows(kinds[rng.integers(len(kinds))], jnp.asarray(c), jnp.asarray(d),
-                                       jnp.asarray(lo), jnp.asarray(hi)))
+        groups = _random_groups(rng, kinds, trial % 3 == 0, d_scale=0.3, lo_min=0.2)
         shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
         iv = _bounds.intersect(groups)
         margin = np.minimum(-np.asarray(iv.lo), np.asarray(iv.hi))  # an end exactly, where finite
@@ -255,18 +264,7 @@ def test_rows_margin_and_lower_end_are_the_intersections(seed):
     rng = np.random.default_rng(300 + seed)
     kinds = [_bounds.Kind.PATH, _bounds.Kind.JERK, _bounds.Kind.TORQUE_RATE, _bounds.Kind.JERK_MARGIN]
     for trial in range(10):
-        groups = []
-        for _ in range(rng.integers(1, 7)):
-            m = int(rng.integers(1, 8))
-            lead = [(), (4,), (3, 4)][rng.integers(3)]
-            c = np.round(rng.normal(size=lead + (m,)) * (rng.uniform(size=lead + (m,)) > 0.2), 1)
-            d = np.round(rng.normal(size=lead + (m,)) * 0.5, 1)
-            if trial % 3 == 0:
-                nan = rng.uniform(size=d.shape) < 0.05
-                d[nan], c[nan & (c == 0)] = np.nan, np.nan
-            lo, hi = -np.round(rng.uniform(0.0, 2, m), 1), np.round(rng.uniform(0.0, 2, m), 1)
-            groups.append(_bounds.Rows(kinds[rng.integers(len(kinds))], jnp.asarray(c), jnp.asarray(d),
-                                       jnp.asarray(lo), jnp.asarray(hi)))
+        groups = _random_groups(rng, kinds, trial % 3 == 0, d_scale=0.5, lo_min=0.0)
         shape = np.broadcast_shapes(*[np.shape(g.c)[:-1] for g in groups])
         iv = _bounds.intersect(groups)
         ref_lo, ref_hi, *_ = _reference_intersection(groups)
