@@ -198,13 +198,33 @@ def rows_margin(groups: Sequence[Rows]) -> Array:
     interval (:func:`row_interval`) holds [−m, m], the least over the rows of min(−x_lo, x_hi)
     (negative where some row excludes 0; NaN where a row has a NaN term).
 
-    Invariant: it is ``min(-iv.lo, iv.hi)`` of ``iv = intersect(groups)``, emptiness aside
-    (an empty row counts by its ends, as in the intersection's lo and hi), with the rows solved
-    side by side as in :func:`rows_contain` and taken as a pairwise tree of element-wise
-    minima (NaN-propagating, like the intersection's selects; no array reduction).
+    Invariant: it is ``min(-iv.lo, iv.hi)`` of ``iv = intersect(groups)`` exactly, emptiness
+    aside (an empty row counts by its ends, as in the intersection's lo and hi): each row's
+    min(−x_lo, x_hi) in closed form, min(d − lo, hi − d)/|c| (:func:`_row_margin`), the rows
+    side by side as in :func:`rows_contain`, taken as a pairwise tree of element-wise minima
+    (NaN-propagating, like the intersection's selects; no array reduction).
     """
-    x_lo, x_hi, _ = _solved(groups)
-    return _tree(jnp.minimum(-x_lo, x_hi), jnp.minimum, jnp.asarray(jnp.inf, x_lo.dtype))  # pads bound nothing
+    m = _solved(groups, solve=_row_margin)
+    return _tree(m, jnp.minimum, jnp.asarray(jnp.inf, m.dtype))  # pads bound nothing
+
+
+def _row_margin(c, d, lo, hi):
+    """min(−x_lo, x_hi) of :func:`row_interval`'s (x_lo, x_hi), exactly, in fewer operations.
+
+    For c ≠ 0, −x_lo and x_hi are (d − lo)/|c| and (hi − d)/|c| whatever c's sign (IEEE
+    subtraction and division are exact under negation), and the row lies beyond ±BIG
+    (row_interval's clip to (−BIG, BIG)) exactly where one of them is below −BIG; for c = 0
+    it is BIG; NaN where row_interval's ends are.
+    """
+    c, d, lo, hi = jnp.broadcast_arrays(c, d, lo, hi)
+    dtype = jnp.result_type(float, c, d, lo, hi)
+    c, d, lo, hi = (x.astype(dtype) for x in (c, d, lo, hi))
+    big = lax.full_like(c, BIG)
+    below, above = d - lo, hi - d
+    q_lo, q_hi = below / jnp.abs(c), above / jnp.abs(c)
+    far = (q_lo < -big) | (q_hi < -big)
+    gap = jnp.minimum(below, above)  # NaN where d, lo or hi is
+    return lax.select(c == 0, lax.select(gap == gap, big, gap), lax.select(far, big, jnp.minimum(q_lo, q_hi)))
 
 
 def lower_end(groups: Sequence[Rows]) -> Array:
@@ -219,13 +239,14 @@ def lower_end(groups: Sequence[Rows]) -> Array:
     return _tree(x_lo, jnp.maximum, jnp.asarray(-jnp.inf, x_lo.dtype))  # pads bound nothing
 
 
-def _solved(groups: Sequence[Rows], *batch) -> tuple[Array, Array, Array]:
-    """Every row of the groups solved side by side (:func:`row_interval` on the rows joined
-    along the last axis, broadcast to their batch shape and ``batch``'s): (x_lo, x_hi, empty)."""
+def _solved(groups: Sequence[Rows], *batch, solve=row_interval):
+    """Every row of the groups solved side by side (``solve``, by default :func:`row_interval`:
+    (x_lo, x_hi, empty), on the rows joined along the last axis, broadcast to their batch
+    shape and ``batch``'s)."""
     dtype = jnp.result_type(*[g.c for g in groups])
     terms = [_clipped(g, dtype) for g in groups]
     shape = jnp.broadcast_shapes(*[t[0].shape[:-1] for t in terms], *batch)
-    return row_interval(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
+    return solve(*(_side_by_side(xs, shape) for xs in zip(*terms, strict=True)))
 
 
 def _tree(x, op, fill) -> Array:

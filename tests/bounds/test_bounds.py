@@ -294,6 +294,25 @@ def test_rows_margin_and_lower_end_are_the_intersections(seed):
     assert np.count_nonzero(np.asarray(jax.grad(direct)(d))) >= 5
 
 
+def test_the_row_margin_is_the_row_intervals_at_extremes():
+    """rows_margin's closed form per row, min(d − lo, hi − d)/|c|, against row_interval's
+    min(−x_lo, x_hi) on every combination of extreme terms: c = ±0, tiny (the row beyond ±BIG,
+    clipped), huge, NaN; d and the limits at ±BIG, 0, NaN, d outside the limits."""
+    from jaxscale.bounds._limits import BIG
+    from jaxscale.bounds._rows import _row_margin
+
+    cs = [0.0, -0.0, 1e-300, -1e-300, 1e-12, -3.0, 0.5, 1e300, np.nan]
+    ds = [0.0, 2.5, -2.5, BIG, -BIG, 1e200, np.nan]
+    lims = [(-1.0, 1.0), (0.0, 0.0), (-BIG, BIG), (-BIG, 2.0), (0.5, 3.0), (np.nan, 1.0)]
+    c, d, k = (np.asarray(x).ravel() for x in np.meshgrid(cs, ds, np.arange(len(lims)), indexing="ij"))
+    lo, hi = np.asarray(lims)[k].T
+    x_lo, x_hi, _ = _bounds.row_interval(jnp.asarray(c), jnp.asarray(d), jnp.asarray(lo), jnp.asarray(hi))
+    want = np.minimum(-np.asarray(x_lo), np.asarray(x_hi))
+    got = np.asarray(_row_margin(jnp.asarray(c), jnp.asarray(d), jnp.asarray(lo), jnp.asarray(hi)))
+    np.testing.assert_array_equal(got, want)
+    assert np.isnan(got).any() and (got == BIG).any() and (got < 0).any()
+
+
 def test_a_row_with_a_nan_term_makes_its_bound_nan():
     """A NaN coefficient, or a NaN offset on a zero coefficient, used to read as "c = 0, d not
     outside its limits": the row bounded nothing and the NaN was lost. Now the bound it
