@@ -196,6 +196,19 @@ def section_kernels(res: dict) -> list[str]:
                    for x in d["rows"]])
 
 
+def section_ablation(res: dict) -> list[str]:
+    return per_file(
+        res, "step_ablation", "## Where the step's time goes {#ablation}",
+        "`js.compile_step` with each of the step's loops cut to one round (`benchmarks/step_ablation.py`; "
+        "timing only: the cut steps' outputs are wrong), the variants timed in interleaved blocks: "
+        "`filter-1` the filter's root bisection, `ramp-0` the ramp-length search inside it, "
+        "`feasibility-1` the feasibility bisection, `none` all three, which leaves the straight-line "
+        "part of the step. The difference to `full` is what a loop costs per step; µs, median and p99.",
+        ["robot", "look-ahead", "plan", "variant", "median µs", "p99 µs", "kernels"],
+        lambda d: [[x["robot"], str(x["lookahead"]), str(x["curve"]), x["variant"], _us(x["median_us"]),
+                    _us(x["p99_us"]), str(x["kernels"])] for x in d["rows"]])
+
+
 def section_throughput(res: dict) -> list[str]:
     return per_file(
         res, "throughput", "## Batch throughput {#throughput}",
@@ -433,7 +446,8 @@ def page(res: dict) -> str:
              "on the 2-core CPU VM other work can share the cores, so compare rows of one table (one run) "
              "rather than across tables. `benchmarks/README.md` lists every script.", ""]
     lines += targets(res) + [""]
-    for sec in (section_latency, section_kernels, section_toppra, section_throughput, section_compile, section_cli,
+    for sec in (section_latency, section_kernels, section_ablation, section_toppra, section_throughput, section_compile,
+                section_cli,
                 section_suite, section_friction, section_limits_online, section_faults, section_soak,
                 section_dynamics, section_comparisons):
         s = sec(res)

@@ -2,6 +2,7 @@
 loops cut to one round (timing only: the cut steps' outputs are wrong).
 
     python benchmarks/step_ablation.py [--robot panda7] [--steps 2000] [--lookahead 16 --curve 512] [--loop]
+                                       [--sync] [--json F]
 
 Variants: ``full``; ``filter-1`` (the filter's root bisection, 40 rounds in float64, cut to
 one); ``ramp-0`` (the ramp-length search inside each of those rounds replaced by its upper
@@ -11,13 +12,15 @@ in interleaved blocks of ``--block`` steps (the VM's load drifts: side by side i
 compares); the difference to ``full`` is what that loop costs per step. ``none`` is the
 straight-line part of the step, a chain of small XLA:CPU kernels; "kernels" counts the
 compiled program's top-level instructions other than parameters, constants and tuples
-(a loop counts once; ``dynamics.count_kernels``).
+(a loop counts once; ``dynamics.count_kernels``). ``--sync``: ``jax_cpu_enable_async_dispatch``
+off, as ``step_latency.py --sync``; ``--json``: the rows with a manifest.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import sys
 import time
 
 from jaxscale._util.env import set_default_xla_flags
@@ -62,7 +65,11 @@ def main() -> None:
     ap.add_argument("--curve", type=int, default=0, help="points of the path's plan (0: none)")
     ap.add_argument("--loop", action="store_true",
                     help="compile_step as users get it (the step in its one-trip while loop)")
+    ap.add_argument("--sync", action="store_true", help="jax_cpu_enable_async_dispatch off")
+    ap.add_argument("--json", help="write the rows here, with a manifest")
     a = ap.parse_args()
+    if a.sync:
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
     sc = sl.problem(a.robot, a.lookahead, curve=a.curve)
     u_end = float(sc.path.u_end)
     steps = {}
@@ -84,9 +91,18 @@ def main() -> None:
           f"(CPU, float64, look-ahead {a.lookahead}, plan {a.curve}, loop {a.loop})")
     print("| variant | median µs | p99 µs | top-level kernels |")
     print("|---|---|---|---|")
+    rows = []
     for v, x in ns.items():
         med, p99 = sl.stats(x)
-        print(f"| {v} | {med:.1f} | {p99:.1f} | {count_kernels(steps[v].compiled.as_text())} |", flush=True)
+        kernels = count_kernels(steps[v].compiled.as_text())
+        print(f"| {v} | {med:.1f} | {p99:.1f} | {kernels} |", flush=True)
+        rows.append({"robot": a.robot, "lookahead": a.lookahead, "curve": a.curve, "variant": v,
+                     "median_us": med, "p99_us": p99, "kernels": kernels})
+    if a.json:
+        from jaxscale.testing.results import write_result
+
+        write_result(a.json, "benchmarks/step_ablation.py", sys.argv[1:], {"rows": rows},
+                     extra={"async_dispatch": not a.sync, "loop": a.loop, "block": a.block})
 
 
 if __name__ == "__main__":
