@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from ._config import Config
 from ._levels import At
 from ._limits import BIG
-from ._rows import Rows, intersect, lower_end, rows_contain
+from ._rows import Rows, intersect, lower_end, rows_contain, rows_margin
 from ._sources import gather, jerk_rows_at_speed, model_terms, sources
 
 
@@ -59,6 +59,12 @@ def acc_interval(scaler: Config, d, v, st):
 def acc_lower(scaler: Config, d, v, st):
     """S⁻ at speed v alone: the lower end of :func:`acc_interval` (:func:`~jaxscale.bounds._rows.lower_end`)."""
     return lower_end(acc_rows(scaler, d, v, st))
+
+
+def acc_margin(scaler: Config, d, v, st):
+    """The half-width of the largest [−m, m] the acceleration interval at speed v holds:
+    min(−S⁻, S⁺) of :func:`acc_interval` (:func:`~jaxscale.bounds.rows_margin`)."""
+    return rows_margin(acc_rows(scaler, d, v, st))
 
 
 def acc_holds(scaler: Config, d, v, st, m):

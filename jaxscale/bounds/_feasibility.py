@@ -6,7 +6,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .._util.loops import rounds
-from ._at_speed import acc_holds, acc_interval
+from ._at_speed import acc_holds, acc_margin
 from ._config import Config
 from ._levels import At
 from ._limits import BIG
@@ -33,8 +33,7 @@ def feasible_speed(scaler: Config, d, v_max, iters: int = 40, st=None):
     v_max = jnp.clip(v_max, 0.0, BIG)
     st = speed_terms_of(scaler, d) if st is None else st
     zero = jnp.zeros_like(v_max)
-    iv0 = acc_interval(scaler, d, zero, st)
-    m = scaler.estimator.feasibility_margin * jnp.maximum(jnp.minimum(-iv0.lo, iv0.hi), 0.0)
+    m = scaler.estimator.feasibility_margin * jnp.maximum(acc_margin(scaler, d, zero, st), 0.0)
 
     def ok(v):  # the interval at v holds [−m, m] (m ≥ 0 where the result is used)
         return acc_holds(scaler, d, v, st, m)

@@ -285,8 +285,8 @@ def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool, 
                for r, bt in zip(pv.rows_now, pv.betas_now, strict=True)]
         return jnp.minimum(rows_margin(ahead), rows_margin(now))
 
-    # the authorities at ü = 0 and at the three plans' −A side by side: one intersection of
-    # each row set for all four (the rows are the same, only their offsets move)
+    # the authorities at ü = 0 and at the three plans' −A side by side: one margin of each
+    # row set for all four (the rows are the same, only their offsets move)
     fracs = (1.0, 0.5, 0.25)
     A_c = jnp.stack([frac * A for frac in fracs])
     j_all = jax.vmap(authority)(jnp.concatenate([jnp.zeros_like(A)[None], -A_c]))

@@ -105,6 +105,13 @@ def _finite(x, dtype):
 _TAG = 1 << 16  # a binding tag's kind unit (a level's rows number fewer: joint + 1 < _TAG)
 
 
+def _row_terms(c, d, lo, hi):
+    """A row's terms broadcast together, in floats (a row of integers is solved in floats)."""
+    c, d, lo, hi = jnp.broadcast_arrays(c, d, lo, hi)
+    dtype = jnp.result_type(float, c, d, lo, hi)
+    return tuple(x.astype(dtype) for x in (c, d, lo, hi))
+
+
 def row_interval(c, d, lo, hi):
     """Admissible x of one row lo ≤ c·x + d ≤ hi: (x_lo, x_hi, empty) (docs/theory/formulation.md §2).
 
@@ -115,9 +122,7 @@ def row_interval(c, d, lo, hi):
     bounds nothing. A row with a NaN among c, d, lo, hi gives NaN ends (which
     :func:`intersect` carries to the bound), whatever c is.
     """
-    c, d, lo, hi = jnp.broadcast_arrays(c, d, lo, hi)
-    dtype = jnp.result_type(float, c, d, lo, hi)  # (float: a row of integers is solved in floats)
-    c, d, lo, hi = (x.astype(dtype) for x in (c, d, lo, hi))
+    c, d, lo, hi = _row_terms(c, d, lo, hi)
     full = lambda v: lax.full_like(c, v)  # noqa: E731
     pos, neg = c > 0, c < 0
     zero = ~(pos | neg)  # c = 0, or c NaN
@@ -216,9 +221,7 @@ def _row_margin(c, d, lo, hi):
     (row_interval's clip to (−BIG, BIG)) exactly where one of them is below −BIG; for c = 0
     it is BIG; NaN where row_interval's ends are.
     """
-    c, d, lo, hi = jnp.broadcast_arrays(c, d, lo, hi)
-    dtype = jnp.result_type(float, c, d, lo, hi)
-    c, d, lo, hi = (x.astype(dtype) for x in (c, d, lo, hi))
+    c, d, lo, hi = _row_terms(c, d, lo, hi)
     big = lax.full_like(c, BIG)
     below, above = d - lo, hi - d
     q_lo, q_hi = below / jnp.abs(c), above / jnp.abs(c)
