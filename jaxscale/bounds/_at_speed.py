@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from ._config import Config
 from ._levels import At
 from ._limits import BIG
-from ._rows import Rows, intersect, lower_end, rows_contain, rows_margin
+from ._rows import Rows, intersect, lower_end, rows_contain, rows_margin, upper_end
 from ._sources import gather, jerk_rows_at_speed, model_terms, sources
 
 
@@ -59,6 +59,12 @@ def acc_interval(scaler: Config, d, v, st):
 def acc_lower(scaler: Config, d, v, st):
     """S⁻ at speed v alone: the lower end of :func:`acc_interval` (:func:`~jaxscale.bounds._rows.lower_end`)."""
     return lower_end(acc_rows(scaler, d, v, st))
+
+
+def acc_upper(scaler: Config, d, v, st):
+    """S⁺ at speed v alone, with the joint whose row sets it: (hi, joint_hi) of :func:`acc_interval`
+    (:func:`~jaxscale.bounds._rows.upper_end`)."""
+    return upper_end(acc_rows(scaler, d, v, st))
 
 
 def acc_margin(scaler: Config, d, v, st):

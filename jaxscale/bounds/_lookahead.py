@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from ..path import path_derivatives
-from ._at_speed import acc_interval, acc_lower, jerk_rows_at
+from ._at_speed import acc_interval, acc_lower, acc_upper, jerk_rows_at
 from ._braking import max_speed_to_brake
 from ._config import Config
 from ._curve import Plan, curve_bound, curve_targets, table_terms
@@ -227,10 +227,10 @@ def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
     def at_point(ui_):  # what does not depend on the speed braking passes a point with
         d = path_derivatives(scaler.path, ui_)
         st = point_terms(scaler, pt.plan, ui_, d)
-        # acceleration interval at the peak speed: at point 0 (u + s₀) it is where ü > 0
+        # S⁺ (and its joint) at the peak speed: at point 0 (u + s₀) it is where ü > 0
         # will have been ramped to 0
-        peak = acc_interval(scaler, d, ramp.v_peak, st)
-        return d, st, point_bound(scaler, pt.plan, ui_, d, du, st), (peak.hi, peak.joint_hi)
+        peak = acc_upper(scaler, d, ramp.v_peak, st)
+        return d, st, point_bound(scaler, pt.plan, ui_, d, du, st), peak
 
     d_pts, st_pts, w, (peak_hi, peak_joint) = jax.vmap(at_point)(ui)
     w = jnp.where(ui >= u_end, 0.0, w)

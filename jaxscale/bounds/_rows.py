@@ -150,6 +150,24 @@ def intersect(groups: Sequence[Rows]) -> Interval:
     Each group's intervals are solved where the group is (:func:`row_interval`); only the
     selects run on the rows side by side.
     """
+    (lo, hi), empty, (tags_lo, tags_hi) = _binding_tree(groups, (True, True))
+    unit = jnp.asarray(_TAG, tags_lo.dtype)  # tags of rows are ≥ 0: lax.div/rem are floor and mod
+    return Interval(lo, hi, (lo > hi) | empty, lax.div(tags_lo, unit), lax.rem(tags_lo, unit) - 1,
+                    lax.div(tags_hi, unit), lax.rem(tags_hi, unit) - 1)
+
+
+def upper_end(groups: Sequence[Rows]) -> tuple[Array, Array]:
+    """The upper end of the intersection of the rows of one level and the joint of the row that
+    sets it, alone: ``(iv.hi, iv.joint_hi)`` of ``iv = intersect(groups)`` exactly (the same
+    tree on the upper ends, without the lower ends' half).
+    """
+    (hi,), _, (tags,) = _binding_tree(groups, (False, True))
+    return hi, lax.rem(tags, jnp.asarray(_TAG, tags.dtype)) - 1
+
+
+def _binding_tree(groups: Sequence[Rows], sides: tuple[bool, bool]):
+    """:func:`intersect`'s tree: the ends asked for (``sides``: lower, upper), each with its
+    binding tag (kind·_TAG + joint + 1), and whether any row is empty."""
     dtype = jnp.result_type(*[g.c for g in groups])
     x_los, x_his, emps, kinds, joints = [], [], [], [], []
     for g in groups:
@@ -167,7 +185,8 @@ def intersect(groups: Sequence[Rows]) -> Interval:
     # the lower ends and the negated upper ends side by side: one tree takes the max of both
     # (negation is exact, NaN stays NaN), each row's kind and joint as one tag,
     # kind·_TAG + joint + 1 (pads: −1)
-    vals = _pad_last(jnp.stack([lo, -hi]), width, jnp.asarray(-jnp.inf, lo.dtype))
+    ends = [x for x, want in zip((lo, -hi), sides, strict=True) if want]
+    vals = _pad_last(jnp.stack(ends), width, jnp.asarray(-jnp.inf, lo.dtype))
     empty = _pad_last(empty, width, jnp.asarray(False))
     tags = np.full(width, -1)
     tags[:n] = np.asarray(kinds) * _TAG + np.asarray(joints) + 1
@@ -177,10 +196,11 @@ def intersect(groups: Sequence[Rows]) -> Interval:
         right = ((v_r != v_r) | (v_r > v_l)) & (v_l == v_l)  # x != x: NaN
         vals, tags, empty = lax.select(right, v_r, v_l), lax.select(right, t_r, t_l), e_l | e_r
         width //= 2
-    lo, hi, empty, tags = vals[0, ..., 0], -vals[1, ..., 0], empty[..., 0], tags[..., 0]
-    unit = jnp.asarray(_TAG, tags.dtype)  # tags of rows are ≥ 0: lax.div/rem are floor and mod
-    kind, joint = lax.div(tags, unit), lax.rem(tags, unit) - 1
-    return Interval(lo, hi, (lo > hi) | empty, kind[0], joint[0], kind[1], joint[1])
+    vals, tags = vals[..., 0], tags[..., 0]
+    out = [vals[0]] if sides[0] else []
+    if sides[1]:
+        out.append(-vals[-1])
+    return out, empty[..., 0], list(tags)
 
 
 def rows_contain(groups: Sequence[Rows], m) -> Array:
@@ -194,8 +214,7 @@ def rows_contain(groups: Sequence[Rows], m) -> Array:
     array reduction).
     """
     m = jnp.asarray(m, jnp.result_type(*[g.c for g in groups]))[..., None]
-    x_lo, x_hi, e = _solved(groups, m.shape[:-1])
-    return _tree((x_lo <= -m) & (x_hi >= m) & ~e, lax.bitwise_and, jnp.asarray(True))  # pads hold
+    return _tree(_solved(groups, m.shape[:-1], solve=_row_hold) >= m, lax.bitwise_and, jnp.asarray(True))  # pads hold
 
 
 def rows_margin(groups: Sequence[Rows]) -> Array:
@@ -228,6 +247,23 @@ def _row_margin(c, d, lo, hi):
     far = (q_lo < -big) | (q_hi < -big)
     gap = jnp.minimum(below, above)  # NaN where d, lo or hi is
     return lax.select(c == 0, lax.select(gap == gap, big, gap), lax.select(far, big, jnp.minimum(q_lo, q_hi)))
+
+
+def _row_hold(c, d, lo, hi):
+    """A row's containment test value: for m ≥ 0, :func:`row_interval`'s admissible interval
+    of the row holds [−m, m] (and the row is not empty) exactly where ``_row_hold(...) >= m``.
+
+    For c ≠ 0 it is min(d − lo, hi − d)/|c|, :func:`_row_margin`'s closed form: x_lo ≤ −m
+    and x_hi ≥ m is min(−x_lo, x_hi) ≥ m (negation and IEEE division commute), and a row
+    beyond ±BIG (row_interval's empty ``far`` row) has a value below −BIG, so it holds no
+    m ≥ 0 without the clip; NaN where a term is. For c = 0: BIG where lo ≤ d ≤ hi, −inf
+    elsewhere (also where d or a limit is NaN).
+    """
+    c, d, lo, hi = _row_terms(c, d, lo, hi)
+    below, above = d - lo, hi - d
+    size = jnp.abs(c)
+    at_zero = lax.select(jnp.minimum(below, above) >= 0, lax.full_like(c, BIG), lax.full_like(c, -jnp.inf))
+    return lax.select(c == 0, at_zero, jnp.minimum(below / size, above / size))
 
 
 def lower_end(groups: Sequence[Rows]) -> Array:

@@ -7,7 +7,7 @@ import pytest
 
 import jaxscale as js
 from jaxscale import bounds as _bounds
-from jaxscale.bounds._rows import lower_end
+from jaxscale.bounds._rows import lower_end, upper_end
 
 
 def _brute(c, d, lo, hi, grid):
@@ -257,10 +257,11 @@ def test_rows_contain_is_the_intersection_holding_the_margin(seed):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_rows_margin_and_lower_end_are_the_intersections(seed):
-    """rows_margin (the look-ahead's jerk authority) is min(−lo, hi) of the intersection and
-    lower_end its lo, exactly (NaN rows, c = 0 rows, ties, groups of different batch shapes),
-    also against the numpy reference; where no rows tie, their derivatives in the rows'
-    terms are the intersection's."""
+    """rows_margin (the look-ahead's jerk authority) is min(−lo, hi) of the intersection,
+    lower_end its lo and upper_end its hi with the joint of the row setting it, exactly (NaN
+    rows, c = 0 rows, ties, groups of different batch shapes), also against the numpy
+    reference; where no rows tie, their derivatives in the rows' terms are the
+    intersection's."""
     rng = np.random.default_rng(300 + seed)
     kinds = [_bounds.Kind.PATH, _bounds.Kind.JERK, _bounds.Kind.TORQUE_RATE, _bounds.Kind.JERK_MARGIN]
     for trial in range(10):
@@ -272,6 +273,10 @@ def test_rows_margin_and_lower_end_are_the_intersections(seed):
         assert margin.shape == lower.shape == shape
         np.testing.assert_array_equal(margin, np.minimum(-np.asarray(iv.lo), np.asarray(iv.hi)))
         np.testing.assert_array_equal(lower, np.asarray(iv.lo))
+        upper, joint = (np.asarray(x) for x in upper_end(groups))
+        np.testing.assert_array_equal(upper, np.asarray(iv.hi))
+        np.testing.assert_array_equal(joint, np.asarray(iv.joint_hi))
+        assert upper.shape == joint.shape == shape
         np.testing.assert_array_equal(margin, np.broadcast_to(np.minimum(-ref_lo, ref_hi), shape))
         np.testing.assert_array_equal(lower, np.broadcast_to(ref_lo, shape))
     # derivatives in d: continuous terms (no ties), one batch shape
@@ -285,10 +290,11 @@ def test_rows_margin_and_lower_end_are_the_intersections(seed):
 
     def via_intersect(d_):
         iv = _bounds.intersect(rows(d_))
-        return jnp.sum(jnp.minimum(-iv.lo, iv.hi)) + jnp.sum(iv.lo ** 2)
+        return jnp.sum(jnp.minimum(-iv.lo, iv.hi)) + jnp.sum(iv.lo ** 2) + jnp.sum(jnp.sin(iv.hi))
 
     def direct(d_):
-        return jnp.sum(_bounds.rows_margin(rows(d_))) + jnp.sum(lower_end(rows(d_)) ** 2)
+        return (jnp.sum(_bounds.rows_margin(rows(d_))) + jnp.sum(lower_end(rows(d_)) ** 2)
+                + jnp.sum(jnp.sin(upper_end(rows(d_))[0])))
 
     np.testing.assert_allclose(jax.grad(direct)(d), jax.grad(via_intersect)(d), rtol=1e-13, atol=1e-15)
     assert np.count_nonzero(np.asarray(jax.grad(direct)(d))) >= 5
@@ -311,6 +317,34 @@ def test_the_row_margin_is_the_row_intervals_at_extremes():
     got = np.asarray(_row_margin(jnp.asarray(c), jnp.asarray(d), jnp.asarray(lo), jnp.asarray(hi)))
     np.testing.assert_array_equal(got, want)
     assert np.isnan(got).any() and (got == BIG).any() and (got < 0).any()
+
+
+def test_the_row_hold_is_the_row_intervals_containment_at_extremes():
+    """rows_contain's per-row test, _row_hold ≥ m, against row_interval's x_lo ≤ −m, x_hi ≥ m
+    and not empty, on every combination of extreme terms (as for the row margin above) and
+    margins m = ±0, on an end, just past it, between, BIG, inf and NaN."""
+    from jaxscale.bounds._limits import BIG
+    from jaxscale.bounds._rows import _row_hold
+
+    cs = [0.0, -0.0, 1e-300, -1e-300, 1e-12, -3.0, 0.5, 1e300, np.nan]
+    ds = [0.0, 2.5, -2.5, BIG, -BIG, 1e200, np.nan]
+    lims = [(-1.0, 1.0), (0.0, 0.0), (-BIG, BIG), (-BIG, 2.0), (0.5, 3.0), (np.nan, 1.0)]
+    c, d, k = (np.asarray(x).ravel() for x in np.meshgrid(cs, ds, np.arange(len(lims)), indexing="ij"))
+    lo, hi = np.asarray(lims)[k].T
+    x_lo, x_hi, empty = (np.asarray(x) for x in _bounds.row_interval(*(jnp.asarray(x) for x in (c, d, lo, hi))))
+    hold = np.asarray(_row_hold(*(jnp.asarray(x) for x in (c, d, lo, hi))))
+    ends = np.minimum(-x_lo, x_hi)
+    seen = set()
+    ends = np.where(ends >= 0, ends, 0.0)  # the test is for m ≥ 0 (or NaN)
+    for m in (0.0, -0.0, 0.3, 2.0, BIG, np.inf, np.nan, ends, np.nextafter(ends, np.inf)):
+        m = np.broadcast_to(np.asarray(m), c.shape)
+        with np.errstate(invalid="ignore"):
+            want = (x_lo <= -m) & (x_hi >= m) & ~empty
+            got = hold >= m
+        np.testing.assert_array_equal(got, want)
+        seen.update(np.unique(got).tolist())
+    assert seen == {False, True}
+    assert np.isnan(hold).any() and (hold == -np.inf).any() and (hold == BIG).any() and (hold < -BIG).any()
 
 
 def test_a_row_with_a_nan_term_makes_its_bound_nan():
