@@ -351,11 +351,29 @@ def section_comparisons(res: dict) -> list[str]:
     lines = ["## Before and after {#comparisons}", "",
              "Runs of the same benchmark side by side, before and after a change (the commits named)."]
     for name in files:
-        for label, r in res[name]["runs"].items():
+        runs = res[name]["runs"]
+        stages = {k: r for k, r in runs.items() if r["manifest"].get("script") == "benchmarks/batch_stages.py"}
+        if stages:
+            lines += ["", batch_stages_intro(), "", table(["robot", "batch", "stage", *(f"`{k}`" for k in stages)],
+                                                          batch_stages_rows(list(stages.values())))]
+            lines += ["", *[f"`{k}`: " + provenance(name, r["manifest"]) for k, r in stages.items()]]
+        for label, r in runs.items():
             if r["manifest"].get("script") == "benchmarks/step_latency.py":
                 lines += ["", f"`{label}`:", "", table(LATENCY_HEAD, latency_rows(r["data"])),
                           "", provenance(name, r["manifest"])]
     return lines
+
+
+def batch_stages_intro() -> str:
+    return ("Each stage of the step compiled alone and vmapped over a batch of random states "
+            "(`benchmarks/batch_stages.py`): µs per state, median of the rounds; the runs side by side.")
+
+
+def batch_stages_rows(runs: list[dict]) -> list[list[str]]:
+    """One row per (robot, batch, stage) of the first run, a column of µs per state per run."""
+    cols = [{(x["robot"], x["batch"], x["stage"]): x["us_per_state"] for x in r["data"]["rows"]} for r in runs]
+    return [[x["robot"], str(x["batch"]), x["stage"].replace("  ", "· "),
+             *(_f(c.get((x["robot"], x["batch"], x["stage"])), 3) for c in cols)] for x in runs[0]["data"]["rows"]]
 
 
 # --- targets --------------------------------------------------------------------------------
