@@ -356,7 +356,8 @@ def section_comparisons(res: dict) -> list[str]:
         if stages:
             lines += ["", batch_stages_intro(), "", table(["robot", "batch", "stage", *(f"`{k}`" for k in stages)],
                                                           batch_stages_rows(list(stages.values())))]
-            lines += ["", *[f"`{k}`: " + provenance(name, r["manifest"]) for k, r in stages.items()]]
+            for k, r in stages.items():
+                lines += ["", f"`{k}`: " + provenance(name, r["manifest"])]
         for label, r in runs.items():
             if r["manifest"].get("script") == "benchmarks/step_latency.py":
                 lines += ["", f"`{label}`:", "", table(LATENCY_HEAD, latency_rows(r["data"])),
