@@ -47,7 +47,8 @@ def count_kernels(hlo: str) -> int:
     constants, tuples or bitcasts); loops count once."""
     entry = hlo[hlo.index("ENTRY"):]
     entry = entry[:entry.index("\n}")]
-    ops = re.findall(r"= \S+ ([\w-]+)\(", entry)
+    # a result type is one token, or a parenthesised tuple (a loop's state: it has spaces)
+    ops = re.findall(r"= (?:\([^()]*\)|\S+) ([\w-]+)\(", entry)
     return sum(op not in ("parameter", "constant", "tuple", "get-tuple-element", "bitcast") for op in ops)
 
 
