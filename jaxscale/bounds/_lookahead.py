@@ -246,18 +246,6 @@ def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
     return Preview(ui, delta, d_pts, st_pts, w, peak_hi, peak_joint, rows_now, betas_now, targets)
 
 
-def prefix_min(x, axis: int):
-    """The running minimum of ``x`` along ``axis`` (``lax.cummin``'s values, exactly): entry
-    i is min(x₀, …, xᵢ), one masked reduction over the (n, n) pairs j ≤ i. On XLA:CPU it is a
-    fusible reduction where ``lax.cummin`` lowers to two or three reduce-window kernels that
-    also end the fusions around them; n is the preview points' count (N + 1), so the n² terms
-    are few. Its derivative is a minimum's: at a tie, shared among the tied entries."""
-    x = jnp.moveaxis(x, axis, -1)
-    n = x.shape[-1]
-    before = jnp.arange(n)[None, :] <= jnp.arange(n)[:, None]  # [i, j]: j ≤ i
-    return jnp.moveaxis(jnp.min(jnp.where(before, x[..., None, :], jnp.inf), axis=-1), -1, axis)
-
-
 def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool, full: bool = True):
     """Phase 3: the largest speed at u_{k+1} that brakes to every target, with the
     authorities at the preview points taken at the speed braking passes them with: at most
@@ -283,7 +271,7 @@ def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool, 
     rows = [Rows(r.kind, *a) for r, a in zip(pv.rows_now, arrays, strict=True)]
     # Braking to point i crosses only the points before it: its deceleration A_i and jerk
     # J_i are the smallest authorities now and over points 0…i (prefix minima).
-    A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, prefix_min(-s_lo, axis=0)), tiny)
+    A = jnp.maximum(safety * jnp.minimum(-b.ddu_min, lax.cummin(-s_lo, axis=0)), tiny)
 
     # Jerk authority of both signs while ü runs between 0 and −A: the rows are affine in
     # ü, so the interval's ends are extreme at ü = 0 or ü = −A (now and at the preview
@@ -302,7 +290,7 @@ def braking(scaler: Config, s: _State, b, pv: Preview, v_cap, with_curve: bool, 
     fracs = (1.0, 0.5, 0.25)
     A_c = jnp.stack([frac * A for frac in fracs])
     j_all = jax.vmap(authority)(jnp.concatenate([jnp.zeros_like(A)[None], -A_c]))
-    J_c = jnp.minimum(-b.dddu_min, prefix_min(jnp.minimum(j_all[:1], j_all[1:]), axis=1))
+    J_c = jnp.minimum(-b.dddu_min, lax.cummin(jnp.minimum(j_all[:1], j_all[1:]), axis=1))
     J_c = jnp.maximum(safety * J_c, tiny)
     v_c = jnp.min(max_speed_to_brake(pv.w, pv.delta, A_c, J_c), axis=1)
     if with_curve:

@@ -147,8 +147,8 @@ def intersect(groups: Sequence[Rows]) -> Interval:
     program that grows with log2 m rather than with the m rows. Invariant: a round keeps
     the left block's row unless the right block's is NaN or strictly beyond it and the
     left's is not NaN, so each block holds its first NaN row, else its first extreme row.
-    The rows are solved side by side too (:func:`row_interval` once on the groups joined
-    along the rows, as in :func:`rows_contain`), so that the solve fuses with the tree.
+    Each group's intervals are solved where the group is (:func:`row_interval`); only the
+    selects run on the rows side by side.
     """
     (lo, hi), empty, (tags_lo, tags_hi) = _binding_tree(groups, (True, True))
     unit = jnp.asarray(_TAG, tags_lo.dtype)  # tags of rows are ≥ 0: lax.div/rem are floor and mod
@@ -168,12 +168,16 @@ def upper_end(groups: Sequence[Rows]) -> tuple[Array, Array]:
 def _binding_tree(groups: Sequence[Rows], sides: tuple[bool, bool]):
     """:func:`intersect`'s tree: the ends asked for (``sides``: lower, upper), each with its
     binding tag (kind·_TAG + joint + 1), and whether any row is empty."""
-    kinds, joints = [], []
+    dtype = jnp.result_type(*[g.c for g in groups])
+    x_los, x_his, emps, kinds, joints = [], [], [], [], []
     for g in groups:
-        m = jnp.shape(g.c)[-1]
+        x_lo, x_hi, e = row_interval(*_clipped(g, dtype))
+        x_los.append(x_lo), x_his.append(x_hi), emps.append(e)
+        m = x_lo.shape[-1]
         kinds += [int(g.kind)] * m
         joints += [-1] * m if g.kind == Kind.PATH else list(range(m))
-    lo, hi, empty = _solved(groups)
+    shape = jnp.broadcast_shapes(*[x.shape[:-1] for x in x_los])
+    lo, hi, empty = (_side_by_side(xs, shape) for xs in (x_los, x_his, emps))
     n = len(kinds)
     if n >= _TAG:
         raise ValueError(f"groups: {n} rows on one level, at most {_TAG - 1}")

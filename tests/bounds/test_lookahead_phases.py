@@ -165,29 +165,3 @@ def test_braking_distance_of_the_bound_on_a_single_far_target():
     w, delta, A, J = jnp.asarray(0.3), jnp.asarray(0.4), jnp.asarray(5.0), jnp.asarray(80.0)
     v = max_speed_to_brake(w, delta, A, J)
     assert float(brake_distance(v, w, A, J)) == pytest.approx(0.4, rel=1e-10)
-
-
-@pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
-def test_prefix_min_is_lax_cummin_exactly(dtype):
-    """The braking passes' running minima (prefix minima of the authorities over the preview
-    points) are lax.cummin's values bit for bit, along either axis, with ±inf, NaN, signed
-    zeros, ties and subnormals among them; and their derivative is cummin's where no two
-    entries of a prefix tie."""
-    if dtype == jnp.float64 and not jax.config.jax_enable_x64:
-        pytest.skip("float64 needs jax_enable_x64")
-    rng = np.random.default_rng(3)
-    x = rng.normal(size=(4, 17)).astype(dtype)
-    x[0, 3], x[1, 5], x[1, 9], x[2, 0] = np.inf, -np.inf, np.nan, -0.0
-    x[2, 1], x[3, 4:8] = 0.0, x[3, 4]  # a signed zero after -0, a run of ties
-    x[3, 10] = np.finfo(dtype).smallest_subnormal
-    x = jnp.asarray(x)
-    for axis in (0, 1):
-        got, want = _lookahead.prefix_min(x, axis), jax.lax.cummin(x, axis=axis)
-        assert got.dtype == want.dtype and got.shape == want.shape
-        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
-        np.testing.assert_array_equal(np.asarray(got).view(np.uint8), np.asarray(want).view(np.uint8))
-    y = jnp.asarray(rng.normal(size=(3, 17)), dtype)  # distinct values: no ties
-    t = jnp.asarray(rng.normal(size=y.shape), dtype)
-    _, d_got = jax.jvp(lambda v: _lookahead.prefix_min(v, 1), (y,), (t,))
-    _, d_want = jax.jvp(lambda v: jax.lax.cummin(v, axis=1), (y,), (t,))
-    np.testing.assert_array_equal(d_got, d_want)
