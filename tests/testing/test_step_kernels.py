@@ -17,3 +17,22 @@ def test_a_loop_body_counts_its_trip_count_times():
     assert top >= 1
     assert executed >= 7 * (straight - 1)  # the loop's body holds at least the straight-line kernels
     assert executed > top
+
+
+def test_count_kernels_counts_a_loop_with_a_tuple_state():
+    """``benchmarks/dynamics.py``'s count (step_latency's kernel column): a loop counts once.
+    Its result type is a tuple with spaces in it, which the count once skipped, so a program
+    that is a bare loop counted no kernel at all."""
+    dyn = repo_script("benchmarks", "dynamics")
+
+    def fn(x):  # the trip count depends on x: XLA keeps the loop
+        return jax.lax.while_loop(lambda c: c[1] < c[0][0] * 100.0, lambda c: (c[0] * 1.5, c[1] + 1.0), (x, 0.0))
+
+    hlo = jax.jit(fn).lower(jnp.linspace(1.0, 2.0, 5)).compile().as_text()
+    entry = hlo[hlo.index("ENTRY"):]
+    entry = entry[:entry.index("\n}")]
+    # the loop stays a while, or XLA:CPU runs a small one as a call: a tuple-typed
+    # instruction either way, one kernel beside the copies of its state
+    loops = entry.count(" while(") + entry.count(" call(")
+    assert loops == 1
+    assert dyn.count_kernels(hlo) >= entry.count(" copy(") + loops
