@@ -42,14 +42,25 @@ def timed(fn, args, repeats):
     return statistics.median(ts)
 
 
+# HLO instructions that run no kernel of their own
+SKIP = ("parameter", "constant", "tuple", "get-tuple-element", "bitcast")
+# an instruction's opcode: after "name = type", where a type is one token or a parenthesised
+# tuple (a loop's state: it has spaces)
+_OPCODE = re.compile(r"= (?:\([^()]*\)|\S+) ([\w-]+)\(")
+
+
+def opcode(line: str) -> str | None:
+    """The opcode of one line of an HLO computation (None: the line is no instruction)."""
+    m = _OPCODE.search(line)
+    return m.group(1) if m else None
+
+
 def count_kernels(hlo: str) -> int:
     """Instructions of the compiled entry computation that run as thunks (not parameters,
     constants, tuples or bitcasts); loops count once."""
     entry = hlo[hlo.index("ENTRY"):]
     entry = entry[:entry.index("\n}")]
-    # a result type is one token, or a parenthesised tuple (a loop's state: it has spaces)
-    ops = re.findall(r"= (?:\([^()]*\)|\S+) ([\w-]+)\(", entry)
-    return sum(op not in ("parameter", "constant", "tuple", "get-tuple-element", "bitcast") for op in ops)
+    return sum(op not in SKIP for op in map(opcode, entry.splitlines()) if op is not None)
 
 
 def robot_source(name: str) -> str:

@@ -26,15 +26,13 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
+from dynamics import SKIP, opcode  # noqa: E402  (benchmarks/dynamics.py, count_kernels' parse)
 from step_latency import problem  # noqa: E402
 
 import jaxscale as js  # noqa: E402
 from jaxscale.bounds import _authority, _feasibility, _lookahead, _point  # noqa: E402
 from jaxscale.bounds._estimator import rows as rows_stage  # noqa: E402
 from jaxscale.filter import filter_init, filter_step  # noqa: E402
-
-SKIP = ("parameter", "constant", "tuple", "get-tuple-element", "bitcast")
-INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?[\w.\-]+\s*=\s*.+?\s([a-z][\w\-]*)\(")
 
 
 def _computations(hlo: str) -> tuple[dict[str, list[str]], str]:
@@ -62,10 +60,9 @@ def kernels(hlo: str) -> tuple[int, int]:
         if c not in memo:
             n = 0
             for line in comps.get(c, []):
-                m = INSTR.match(line)
-                if not m or m.group(1) in SKIP:
+                op = opcode(line)
+                if op is None or op in SKIP:
                     continue
-                op = m.group(1)
                 if op == "while":
                     trips = re.search(r'"known_trip_count":\{"n":"(\d+)"', line)
                     body = re.search(r"body=%?([\w.\-]+)", line).group(1)
@@ -82,7 +79,7 @@ def kernels(hlo: str) -> tuple[int, int]:
             memo[c] = n
         return memo[c]
 
-    top = sum(1 for line in comps[entry] if (m := INSTR.match(line)) and m.group(1) not in SKIP)
+    top = sum(1 for line in comps[entry] if (op := opcode(line)) is not None and op not in SKIP)
     return top, executed(entry)
 
 
