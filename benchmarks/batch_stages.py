@@ -116,13 +116,12 @@ def timed(fn, args, batch: int, repeats: int, calls: int = 5) -> float:
     """µs per state: the median over ``repeats`` rounds of ``calls`` calls, over the batch."""
     f, arrays, _ = batched(fn, args)
     c = f.lower(*arrays).compile()
-    args = arrays
     out = []
     for _ in range(repeats):
-        jax.block_until_ready(c(*args))
+        jax.block_until_ready(c(*arrays))
         t0 = time.perf_counter()
         for _ in range(calls):
-            jax.block_until_ready(c(*args))
+            jax.block_until_ready(c(*arrays))
         out.append((time.perf_counter() - t0) / calls / batch * 1e6)
     return statistics.median(out)
 
