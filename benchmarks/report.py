@@ -187,8 +187,7 @@ def section_kernels(res: dict) -> list[str]:
     return per_file(
         res, "step_kernels", "## Where the step's kernels are {#kernels}",
         "On XLA:CPU an unbatched step is a sequence of kernels, so its latency follows how many it "
-        "executes and what each one does: fusing two kernels into one that recomputes or broadcasts "
-        "more can make the step slower. Each stage compiled alone from the same state (`benchmarks/step_kernels.py`): "
+        "executes. Each stage compiled alone from the same state (`benchmarks/step_kernels.py`): "
         "top-level kernels (a loop counts once) and kernels executed (loop bodies times their known trip "
         "counts; a loop that can exit early counted once). Stages compiled apart cannot fuse across "
         "their boundaries, so their sum exceeds the step's count.",
