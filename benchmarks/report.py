@@ -496,7 +496,8 @@ def latency_histogram(raw: dict[str, list[float]], path) -> None:
                 lat = np.asarray(lat)
                 label = "Ruckig update" if key.endswith("ruckig") else \
                     "js.compile_step, look-ahead " + key.split("/")[2].removeprefix("la")
-                ax.hist(lat, bins=np.geomspace(max(lat.min(), 0.5), lat.max() * 1.01, 80), histtype="step",
+                # bins from the least positive latency (a log axis): every sample drawn
+                ax.hist(lat, bins=np.geomspace(lat[lat > 0].min(), lat.max() * 1.01, 80), histtype="step",
                         label=f"{label} (median {_us(float(np.median(lat)))} µs)")
         ax.axvline(50, color="k", ls=":", lw=0.8)
         ax.axvline(200, color="k", ls="--", lw=0.8)
