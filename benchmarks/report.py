@@ -67,7 +67,7 @@ def provenance(name: str, m: dict) -> str:
             f"{_args(m)}; commit {_commit(m)}, {str(m.get('date', '?'))[:10]}; {where}; "
             f"Python {mach.get('python', '?')}, jax {ver.get('jax', '?')}, mujoco-mjx {ver.get('mujoco-mjx', '?')}; "
             f"XLA_FLAGS {'`' + flags + '`' if flags else 'unset'}"
-            f"{'; float64' if m.get('x64') else ''}.*")
+            f"{'; `jax_enable_x64` on' if m.get('x64') else ''}.*")
 
 
 def _f(x, digits=3) -> str:
@@ -170,16 +170,19 @@ def section_toppra(res: dict) -> list[str]:
     return lines
 
 
-def per_file(res: dict, prefix: str, heading: str, intro: str, head: list[str], rows_of) -> list[str]:
-    """A section of one table per result file named ``prefix*``: its rows (``rows_of(data)``)
-    and its provenance line; none where no such file is kept."""
+def per_file(res: dict, prefix: str, heading: str, intro: str, head: list[str], rows_of,
+             with_manifest: bool = False) -> list[str]:
+    """A section of one table per result file named ``prefix*``: its rows (``rows_of(data)``,
+    ``rows_of(data, manifest)`` with ``with_manifest``) and its provenance line; none where no
+    such file is kept."""
     files = [n for n in res if n.startswith(prefix) and "runs" not in res[n]]
     if not files:
         return []
     lines = [heading, "", intro]
     for name in files:
         r = res[name]
-        lines += ["", table(head, rows_of(r["data"])), "", provenance(name, r["manifest"])]
+        rows = rows_of(r["data"], r["manifest"]) if with_manifest else rows_of(r["data"])
+        lines += ["", table(head, rows), "", provenance(name, r["manifest"])]
     return lines
 
 
@@ -213,10 +216,12 @@ def section_throughput(res: dict) -> list[str]:
     return per_file(
         res, "throughput", "## Batch throughput {#throughput}",
         "`scale` of a batch of different paths, vmapped and sharded over the devices, all five limits, "
-        "look-ahead 16.",
-        ["robot", "dynamics", "dtype", "batch", "path-steps/s", "first call [s]"],
-        lambda d: [[x["robot"], x["dynamics"], x["dtype"], str(x["batch"]), _f(x["path_steps_per_s"]),
-                    _f(x["first_call_s"], 3)] for x in d["rows"]])
+        "look-ahead 16; plan: the points of each path's velocity curve, built per path inside the batch "
+        "and timed with it (—: none).",
+        ["robot", "dynamics", "dtype", "plan", "batch", "path-steps/s", "first call [s]"],
+        lambda d, m: [[x["robot"], x["dynamics"], x["dtype"], str(m.get("settings", {}).get("curve") or "—"),
+                       str(x["batch"]), _f(x["path_steps_per_s"]), _f(x["first_call_s"], 3)] for x in d["rows"]],
+        with_manifest=True)
 
 
 def section_compile(res: dict) -> list[str]:
