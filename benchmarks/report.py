@@ -212,15 +212,26 @@ def section_ablation(res: dict) -> list[str]:
                     _us(x["p99_us"]), str(x["kernels"])] for x in d["rows"]])
 
 
+def _plan_of(m: dict) -> str:
+    """The throughput run's plan: its points, and the chunk it was built in."""
+    st = m.get("settings", {})
+    if not st.get("curve"):
+        return "—"
+    return f"{st['curve']}" + (f", chunks of {st['plan_chunk']}" if st.get("plan_chunk") else "")
+
+
 def section_throughput(res: dict) -> list[str]:
     return per_file(
         res, "throughput", "## Batch throughput {#throughput}",
         "`scale` of a batch of different paths, vmapped and sharded over the devices, all five limits, "
-        "look-ahead 16; plan: the points of each path's velocity curve, built per path inside the batch "
-        "and timed with it (—: none).",
-        ["robot", "dynamics", "dtype", "plan", "batch", "path-steps/s", "first call [s]"],
-        lambda d, m: [[x["robot"], x["dynamics"], x["dtype"], str(m.get("settings", {}).get("curve") or "—"),
-                       str(x["batch"]), _f(x["path_steps_per_s"]), _f(x["first_call_s"], 3)] for x in d["rows"]],
+        "look-ahead 16; plan: the points of each path's velocity curve (—: none) and the samples per "
+        "path evaluated at once while it is built (`Lookahead.plan_chunk`); plans: the batch's plans "
+        "built in a call of their own, the path-steps/s then of the runs from those states alone "
+        "(—: no plan, or built inside the run and timed with it).",
+        ["robot", "dynamics", "dtype", "plan", "batch", "path-steps/s", "plans [s]", "first call [s]"],
+        lambda d, m: [[x["robot"], x["dynamics"], x["dtype"], _plan_of(m), str(x["batch"]),
+                       _f(x["path_steps_per_s"]), "—" if x.get("plan_s") is None else _f(x["plan_s"], 3),
+                       _f(x["first_call_s"], 3)] for x in d["rows"]],
         with_manifest=True)
 
 

@@ -2,13 +2,15 @@
 
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
                                     [--dynamics rnea mjx] [--loops auto rolled unrolled] [--curve N]
-                                    [--json F]
+                                    [--plan-chunk C] [--plan-apart] [--json F]
 
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16 (with
 ``--curve N`` each path's N-point velocity curve and speed-term table, built in the batch
-and timed with it), a batch of different paths (RP: ellipse axes × U(0.95, 1.05); Panda:
-random splines) scaled for ``--steps`` periods by ``scale_batch`` (vmap, batch axis
-sharded over the visible devices).
+and timed with it; ``--plan-apart``: built by ``scaler_init`` in a call of its own, timed
+apart, the runs starting from those states; ``--plan-chunk C``: ``Lookahead.plan_chunk``,
+C samples per path at a time, for batches whose plans do not fit at once), a batch of
+different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scaled for
+``--steps`` periods by ``scale_batch`` (vmap, batch axis sharded over the visible devices).
 The first call (compile plus one run of the batch) is reported apart; the run time is the
 median of ``--repeats`` runs after it.
 ``--loops`` traces the bisections rolled or unrolled (``auto``: by platform, the package's
@@ -55,33 +57,54 @@ def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Sca
 
 
 def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea",
-            loops: str = "auto", curve: int = 0) -> tuple[float, float]:
+            loops: str = "auto", curve: int = 0, plan_chunk: int = 0,
+            plan_apart: bool = False) -> tuple[float, float, float | None]:
+    """(path-steps/s, first call [s], the plans' build [s] or None): the median of ``repeats``
+    runs of the batch after a first one; with ``plan_apart`` the plans are built in a call
+    of their own (timed alike) and the runs start from those states."""
     sc = batch_scaler(name, batch, dtype, dynamics)
     law = js.constant_speed(2.0)
     law = jax.tree.map(lambda x: jnp.asarray(x, dtype), law)
     axes = (js.batch_axes(sc, "path"), None)
     u0 = jnp.asarray(0.0, dtype)
 
+    def planned(sc):
+        la = dataclasses.replace(sc.estimator.lookahead, curve_points=curve, plan_chunk=plan_chunk)
+        return js.scaler.with_estimator(sc, lookahead=la)
+
     def scale(sc, *args):  # a function of its own: no trace shared across --loops
         # the plan is built per path inside the batch and counted in the time
-        la = dataclasses.replace(sc.estimator.lookahead, curve_points=curve)
-        return js.scale(js.scaler.with_estimator(sc, lookahead=la), *args)
+        return js.scale(planned(sc), *args)
 
-    def go():
-        return jax.block_until_ready(js.studies.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))(
-            sc, law, steps, u0).samples.u)
+    def init(sc, u0):
+        return js.scaler_init(planned(sc), u0)
 
-    with _loops.style(None if loops == "auto" else loops):
+    def scale_from(sc, law, steps, state):
+        return js.scale(planned(sc), law, steps, state=state)
+
+    def timed(fn):
         t0 = time.perf_counter()
-        u = go()
-        comp = time.perf_counter() - t0
-        assert u.dtype == dtype and bool(jnp.all(jnp.isfinite(u)))
+        out = jax.block_until_ready(fn())
+        first = time.perf_counter() - t0
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            go()
+            jax.block_until_ready(fn())
             times.append(time.perf_counter() - t0)
-    return batch * steps / statistics.median(times), comp
+        return out, first, statistics.median(times)
+
+    with _loops.style(None if loops == "auto" else loops):
+        plan_s, first_plan = None, 0.0
+        if plan_apart:
+            states, first_plan, plan_s = timed(lambda: js.studies.sharded_vmap(init, (axes[0], None))(sc, u0))
+            run = js.studies.sharded_vmap(scale_from, (*axes, None, 0), static_argnums=(2,))
+            go = lambda: run(sc, law, steps, states).samples.u  # noqa: E731
+        else:
+            run = js.studies.sharded_vmap(scale, (*axes, None, None), static_argnums=(2,))
+            go = lambda: run(sc, law, steps, u0).samples.u  # noqa: E731
+        u, first, t = timed(go)
+        assert u.dtype == dtype and bool(jnp.all(jnp.isfinite(u)))
+    return batch * steps / t, first + first_plan, plan_s
 
 
 def main() -> None:
@@ -95,25 +118,33 @@ def main() -> None:
     ap.add_argument("--loops", nargs="*", default=["auto"], choices=["auto", "rolled", "unrolled"])
     ap.add_argument("--curve", type=int, default=0,
                     help="points of each path's velocity curve (its plan, built inside the batch and timed); 0: none")
+    ap.add_argument("--plan-chunk", type=int, default=0,
+                    help="Lookahead.plan_chunk: plan samples evaluated at once per path (0: all)")
+    ap.add_argument("--plan-apart", action="store_true",
+                    help="build the plans in a call of their own, timed apart; path-steps/s from the runs alone")
     ap.add_argument("--json", help="write the rows here, with a manifest")
     a = ap.parse_args()
     rows = []
     print(f"jax {jax.__version__}, {len(jax.devices())} × {jax.devices()[0].device_kind}, {a.steps} steps")
-    print("| robot | dynamics | loops | dtype | batch | path-steps/s | first call: compile + run [s] |")
-    print("|---|---|---|---|---|---|---|")
+    print("| robot | dynamics | loops | dtype | batch | path-steps/s | first call: compile + run [s] | plans [s] |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in a.robots:
         for dyn in a.dynamics:
             for dt in a.dtypes:
                 for b in a.batches:
                     for lp in a.loops:
-                        rate, comp = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp, a.curve)
-                        print(f"| {name} | {dyn} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} |", flush=True)
+                        rate, comp, plan_s = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp, a.curve,
+                                                     a.plan_chunk, a.plan_apart)
+                        plans = "—" if plan_s is None else f"{plan_s:.3g}"
+                        print(f"| {name} | {dyn} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} | {plans} |", flush=True)
                         rows.append({"robot": name, "dynamics": dyn, "loops": lp, "dtype": dt, "batch": b,
-                                     "steps": a.steps, "path_steps_per_s": rate, "first_call_s": comp})
+                                     "steps": a.steps, "path_steps_per_s": rate, "first_call_s": comp,
+                                     "plan_s": plan_s})
     if a.json:
         from jaxscale.testing.results import write_result
 
-        write_result(a.json, "benchmarks/throughput.py", sys.argv[1:], {"rows": rows}, extra={"curve": a.curve})
+        write_result(a.json, "benchmarks/throughput.py", sys.argv[1:], {"rows": rows},
+                     extra={"curve": a.curve, "plan_chunk": a.plan_chunk, "plan_apart": a.plan_apart})
 
 
 if __name__ == "__main__":

@@ -42,6 +42,10 @@ class Lookahead:
         and evaluating the dynamics there. Needs ``points`` > 0.
       refine: samples of R⁺ per braking cell of the plan (static): a cell's target is the
         least of its samples, so that dips narrower than a cell are kept.
+      plan_chunk: samples of the plan evaluated at once while it is built (static; 0: all
+        at once, the fastest). The build's working memory is that of this many samples per
+        path instead of all (n − 1)·``refine`` + 1: for large batches of paths
+        (docs/guide/batches.md#plans). The plan is the same to rounding for every value.
     """
 
     points: int = 0
@@ -49,10 +53,11 @@ class Lookahead:
     safety: Array | float = 0.8
     curve_points: int = 0
     refine: int = 8
+    plan_chunk: int = 0
 
 
 jax.tree_util.register_dataclass(Lookahead, data_fields=["horizon", "safety"],
-                                 meta_fields=["points", "curve_points", "refine"])
+                                 meta_fields=["points", "curve_points", "refine", "plan_chunk"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,11 +115,11 @@ jax.tree_util.register_dataclass(
 
 def check_lookahead(la: Lookahead) -> None:
     """Check the look-ahead's static settings (errors name ``estimator.lookahead.<field>``):
-    ``points`` and ``curve_points`` integers ≥ 0, ``curve_points`` not 1 (a plan needs two
-    points), ``refine`` an integer ≥ 1."""
+    ``points``, ``curve_points`` and ``plan_chunk`` integers ≥ 0, ``curve_points`` not 1 (a
+    plan needs two points), ``refine`` an integer ≥ 1."""
     if not isinstance(la, Lookahead):
         raise TypeError(f"estimator.lookahead: expected a jaxscale.Lookahead, got {type(la).__name__}")
-    for field in ("points", "curve_points", "refine"):
+    for field in ("points", "curve_points", "refine", "plan_chunk"):
         v = getattr(la, field)
         if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < (1 if field == "refine" else 0):
             least = "an integer >= 1 (samples per braking cell)" if field == "refine" else "an integer >= 0"

@@ -67,7 +67,9 @@ def build_plan(scaler: Config) -> Plan:
     minimum over each cell's samples and 3 × (128 + ⌈(n − 1)/8⌉) closed-form braking speeds
     (3(n − 1) for n ≤ 148): the 128 cells from u_{k+1} on one by one, those beyond in
     conservative blocks of 8 (``curve_targets``). Memory: n·(6 + dof)·dof numbers for the
-    table (a 512-point curve for a 7-DOF arm: 0.36 MB in float64).
+    table (a 512-point curve for a 7-DOF arm: 0.36 MB in float64); while it is built, the
+    working memory of the searches, all samples at once or ``Lookahead.plan_chunk`` at a
+    time (:func:`chunked`).
 
     Args:
       scaler: the configuration (:class:`~jaxscale.Scaler`), one path (inside ``jax.vmap``
@@ -83,7 +85,7 @@ def build_plan(scaler: Config) -> Plan:
     if jnp.ndim(scaler.path.u_end) != 0:
         raise ValueError("scaler: its path is a batch (u_end has shape "
                          f"{jnp.shape(scaler.path.u_end)}); build the plan inside jax.vmap")
-    curve, table = _plan(scaler, n, refine)
+    curve, table = _plan(scaler, n, refine, la.plan_chunk)
     return Plan(curve, table, jnp.asarray(scaler.estimator.psi, curve.dtype))
 
 
@@ -122,8 +124,8 @@ def check_plan(scaler: Config, plan: Plan | None) -> None:
             raise ValueError(f"{where}.psi: must be in (0, 1] (the ψ the plan was built for), got {b}")
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2))
-def _plan(scaler: Config, n: int, refine: int):
+@functools.partial(jax.jit, static_argnums=(1, 2, 3))
+def _plan(scaler: Config, n: int, refine: int, chunk: int):
     """(velocity curve, speed-term table or None) of :func:`build_plan`, as one
     program: called eagerly, its vmapped searches and dynamics would run operation by
     operation (for the 7-DOF arm, ~8 s more than compiled)."""
@@ -136,8 +138,22 @@ def _plan(scaler: Config, n: int, refine: int):
     # the speed terms at the cells' ends are evaluated again there: kept from the samples'
     # searches, all (n − 1)·refine + 1 of them would be held at once (for a batch of paths
     # on a GPU, tens of GB)
-    table = speed_table(scaler, u[::refine]) if has_speed_terms(scaler) else None
-    return jax.vmap(at)(u), table
+    table = speed_table(scaler, u[::refine], chunk) if has_speed_terms(scaler) else None
+    return chunked(at, u, chunk), table
+
+
+def chunked(f, xs, chunk: int):
+    """``jax.vmap(f)(xs)`` evaluated ``chunk`` elements of ``xs`` at a time (0, or a chunk
+    at least as long as ``xs``: all at once): a ``lax.map`` over the chunks, the last one
+    padded with copies of the last element, so that the program holds one copy of ``f`` and
+    its working memory is that of ``chunk`` elements. The same values as the vmap."""
+    n = xs.shape[0]
+    if chunk == 0 or chunk >= n:
+        return jax.vmap(f)(xs)
+    k = -(-n // chunk)
+    padded = jnp.concatenate([xs, jnp.broadcast_to(xs[-1:], (k * chunk - n, *xs.shape[1:]))])
+    out = lax.map(jax.vmap(f), padded.reshape((k, chunk, *xs.shape[1:])))
+    return jax.tree.map(lambda y: y.reshape((k * chunk, *y.shape[2:]))[:n], out)
 
 
 class TermTable(NamedTuple):
@@ -155,8 +171,9 @@ class TermTable(NamedTuple):
     mass: Array | None
 
 
-def speed_table(scaler: Config, u) -> TermTable:
-    """The :class:`TermTable` at ``u`` (the cells' ends)."""
+def speed_table(scaler: Config, u, chunk: int = 0) -> TermTable:
+    """The :class:`TermTable` at ``u`` (the cells' ends), ``chunk`` of them at a time
+    (:func:`chunked`; 0: all at once)."""
     robot = scaler.estimator.robot
 
     def at(u_):
@@ -164,7 +181,7 @@ def speed_table(scaler: Config, u) -> TermTable:
         eye = jnp.eye(d.f.shape[-1], dtype=d.f.dtype)
         return speed_terms_of(scaler, d), jax.vmap(lambda e: robot.mass_times(d.f, e))(eye), d.f2, d.f3
 
-    st, mass, f2, f3 = jax.vmap(at)(u)  # M(q) symmetric: its rows are M·eᵢ
+    st, mass, f2, f3 = chunked(at, u, chunk)  # M(q) symmetric: its rows are M·eᵢ
     times = lambda x: jnp.einsum("kij,kj->ki", mass, x)  # noqa: E731
     st = st._replace(b=st.b - times(f2))
     if st.da1 is not None:

@@ -370,3 +370,58 @@ def test_lookahead_anticipation_does_not_block_braking_behind_the_next_sample():
     # S⁻ = q̈⁻/f'₀ = −4/0.6 on the line, at every point and speed
     np.testing.assert_allclose(np.asarray(without.ddu_min), -4.0 / 0.6, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(with_la.ddu_min), np.asarray(without.ddu_min), rtol=1e-9)
+
+
+def test_plan_built_in_chunks_is_the_plan_built_at_once():
+    """``Lookahead.plan_chunk``: the plan's samples and its table evaluated a chunk at a time
+    (a lax.map over chunks, the last padded) against all at once, on the RP spline with
+    torque and torque-rate rows: 127 samples and 64 table rows in chunks of 7 (both padded)
+    and, vmapped over three paths, of 16 (the samples padded by one, the table not: path 1
+    among three against path 1 alone). The same to rounding (measured: ≤ 2e-13 relative,
+    where XLA fuses the program differently), the same derivative in the links' masses and
+    the velocity limits, forward and reverse, and XLA's working memory for the build a small
+    fraction of the all-at-once one."""
+    rng = np.random.default_rng(5)
+    wp = np.asarray(js.paper.rp_ellipse()(0.0)) + rng.uniform(-0.4, 0.4, (3, 5, 2))
+    sc = js.Scaler(js.spline_path(wp),
+                   js.BoundsEstimator(js.paper.rp_limits(), robot=js.load_robot("rp"), lookahead=js.Lookahead(6)))
+    sc = planning(sc, 64, refine=2)
+
+    def chunk(s, c):
+        return js.scaler.with_estimator(s, lookahead=dataclasses.replace(s.estimator.lookahead, plan_chunk=c))
+
+    def close(got, want):
+        for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
+            w = np.asarray(w)
+            np.testing.assert_allclose(np.asarray(g), w, rtol=1e-12, atol=1e-12 * np.abs(w).max())
+
+    path_of = lambda i: js.Scaler(jax.tree.map(lambda x: x[i], sc.path), sc.estimator, dt=sc.dt)  # noqa: E731
+    one = path_of(1)
+
+    def massed(s, k):  # the plan with the links' masses and the joints' velocity limits scaled by k
+        lim = s.estimator.limits
+        return js.bounds.build_plan(js.scaler.with_estimator(s, robot=js.perturb_robot(s.estimator.robot, mass=k),
+                                                             limits=lim._replace(qd=js.Limit(lim.qd.lo * k,
+                                                                                             lim.qd.hi * k))))
+
+    def tangent(s):  # (the plan, its derivative in k at k = 1), one compiled program
+        return jax.jit(lambda: jax.jvp(lambda k: massed(s, k), (1.0,), (1.0,))).lower().compile()
+
+    at_once, chunked = tangent(one), tangent(chunk(one, 7))
+    (want, dwant), (got, dgot) = at_once(), chunked()
+    assert want.curve.shape == (127,) and want.terms.mass.shape == (64, 2, 2)
+    close(got, want)
+    close(dgot, dwant)
+    assert np.abs(np.asarray(dwant.curve)).max() > 0 and np.abs(np.asarray(dwant.terms.st.b)).max() > 0
+    assert chunked.memory_analysis().temp_size_in_bytes < 0.25 * at_once.memory_analysis().temp_size_in_bytes
+
+    total = lambda k: jnp.sum(massed(chunk(one, 7), k).curve) + jnp.sum(massed(chunk(one, 7), k).terms.st.b)  # noqa: E731
+    np.testing.assert_allclose(float(jax.jit(jax.grad(total))(1.0)),
+                               float(jnp.sum(dwant.curve) + jnp.sum(dwant.terms.st.b)), rtol=1e-10)
+
+    plans = jax.jit(jax.vmap(js.bounds.build_plan, in_axes=(js.batch_axes(sc, "path"),)))(chunk(sc, 16))
+    close(jax.tree.map(lambda x: x[1], plans), want)  # path 1 among three, as built alone at once
+
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="plan_chunk"):
+            js.bounds.build_plan(chunk(one, bad))
