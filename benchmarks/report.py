@@ -462,12 +462,14 @@ def targets(res: dict) -> list[str]:
         f"largest clean run: {cpu['rp']} RP, {cpu['panda7']} Panda", cpu["rp"] >= 4096 and cpu["panda7"] >= 1024)
     add("property suite on a GPU, zero failures, ≥ 1e5 cases of each",
         f"largest clean run: {gpu['rp']} RP, {gpu['panda7']} Panda", gpu["rp"] >= 100000 and gpu["panda7"] >= 100000)
-    gpu_rate = [x["path_steps_per_s"] for n, r in res.items() if n.startswith("throughput")
+    gpu_rate = [(x["path_steps_per_s"], x.get("plan_s")) for n, r in res.items() if n.startswith("throughput")
                 and str(r["manifest"].get("machine", {}).get("device", "")).startswith("gpu")
                 for x in r["data"]["rows"] if x["robot"] == "panda7" and x["batch"] >= 65536]
+    best = max(gpu_rate, default=None)
     add("GPU: ≥ 1e8 path-steps/s, 7-DOF, τ and τ̇, batch ≥ 65 536",
-        f"{max(gpu_rate):.3g} path-steps/s" if gpu_rate else "not measured with the current code",
-        None if not gpu_rate else max(gpu_rate) >= 1e8)
+        "not measured with the current code" if best is None else
+        f"{best[0]:.3g} path-steps/s" + ("" if best[1] is None else f" (the batch's plans apart: {best[1]:.3g} s)"),
+        None if best is None else best[0] >= 1e8)
     return ["## Targets {#targets}", "",
             "The project's speed targets, each against the measurement below that decides it "
             "(computed by `benchmarks/report.py` from the same files).", "",
