@@ -180,17 +180,27 @@ def _ancestry(tree: Tree) -> tuple[np.ndarray, np.ndarray]:
     return body, dof
 
 
-def _amm(A, B):  # (..., 3, 3) matrices and (..., 3) vectors: products as reductions
-    return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
+def _amm(A, B):
+    """A·B for (..., 3, 3) matrices: the sum of the three outer products A[:, j]·B[j, :],
+    element-wise operations only (a reduction over a size-3 axis, vmapped, runs several
+    times slower on XLA:CPU)."""
+    return sum(A[..., :, j:j + 1] * B[..., j:j + 1, :] for j in range(3))
 
 
 def _amv(R, v):
-    return jnp.sum(R * v[..., None, :], axis=-1)
+    """R·v for (..., 3, 3) matrices and (..., 3) vectors, as :func:`_amm` does."""
+    return sum(R[..., :, j] * v[..., j:j + 1] for j in range(3))
 
 
 def _sum_over(mat: np.ndarray, x):
-    """mat @ x over the body/dof axis: mat a constant (r, c), x of shape (..., c, 3)."""
-    return jnp.sum(jnp.asarray(mat, x.dtype)[:, :, None] * x[..., None, :, :], axis=-2)
+    """mat @ x over the body/dof axis: mat a constant 0/1 matrix (r, c) (:func:`_ancestry`),
+    x of shape (..., c, 3): row i is the sum of the x[..., c, :] with mat[i, c] = 1, written
+    as that sum of slices (no product with the matrix, no reduction)."""
+    rows = []
+    for i in range(mat.shape[0]):
+        cols = np.flatnonzero(mat[i])
+        rows.append(sum(x[..., c, :] for c in cols) if cols.size else jnp.zeros_like(x[..., 0, :]))
+    return jnp.stack(rows, axis=-2)
 
 
 def inverse_compact(model, tree: Tree, q, dq, ddq):
