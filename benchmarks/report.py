@@ -374,11 +374,33 @@ def section_comparisons(res: dict) -> list[str]:
                                                           batch_stages_rows(list(stages.values())))]
             for k, r in stages.items():
                 lines += ["", f"`{k}`: " + provenance(name, r["manifest"])]
+        dyn = {k: r for k, r in runs.items() if r["manifest"].get("script") == "benchmarks/dynamics.py"}
+        if dyn:
+            lines += ["", "Torque + torque rate (ID and one jvp) per sample, jitted, vmapped over a batch of "
+                      "random states (`benchmarks/dynamics.py`; kernels: the unbatched program's); µs per "
+                      "sample, the runs side by side.", "",
+                      table(["model", "form", "batch", "kernels", *(f"`{k}`" for k in dyn)],
+                            dynamics_rows(list(dyn.values())))]
+            for k, r in dyn.items():
+                lines += ["", f"`{k}`: " + provenance(name, r["manifest"])]
         for label, r in runs.items():
             if r["manifest"].get("script") == "benchmarks/step_latency.py":
                 lines += ["", f"`{label}`:", "", table(LATENCY_HEAD, latency_rows(r["data"])),
                           "", provenance(name, r["manifest"])]
     return lines
+
+
+def dynamics_rows(runs: list[dict]) -> list[list[str]]:
+    """One row per (model, form, batch) of the first run, a column of µs per sample per run;
+    kernels: each run's count where they differ."""
+    key = lambda x: (x["robot"], x["dynamics"], x["batch"])  # noqa: E731
+    cols = [{key(x): x for x in r["data"]["rows"]} for r in runs]
+    out = []
+    for x in runs[0]["data"]["rows"]:
+        ks = sorted({str(c[key(x)]["kernels"]) for c in cols if key(x) in c}, key=int)
+        out.append([x["robot"], x["dynamics"], str(x["batch"]), " / ".join(ks),
+                    *(_f(c[key(x)]["us_per_sample"], 3) if key(x) in c else "—" for c in cols)])
+    return out
 
 
 def batch_stages_intro() -> str:
