@@ -146,7 +146,7 @@ def chunked(f, xs, chunk: int):
     """``jax.vmap(f)(xs)`` evaluated ``chunk`` elements of ``xs`` at a time (0, or a chunk
     at least as long as ``xs``: all at once): a ``lax.map`` over the chunks, the last one
     padded with copies of the last element, so that the program holds one copy of ``f`` and
-    its working memory is that of ``chunk`` elements. The same values as the vmap."""
+    its working memory is that of ``chunk`` elements. The vmap's values, to rounding."""
     n = xs.shape[0]
     if chunk == 0 or chunk >= n:
         return jax.vmap(f)(xs)
