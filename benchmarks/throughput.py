@@ -96,7 +96,8 @@ def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: st
     with _loops.style(None if loops == "auto" else loops):
         plan_s, first_plan = None, 0.0
         if plan_apart:
-            states, first_plan, plan_s = timed(lambda: js.studies.sharded_vmap(init, (axes[0], None))(sc, u0))
+            plans = js.studies.sharded_vmap(init, (axes[0], None))
+            states, first_plan, plan_s = timed(lambda: plans(sc, u0))
             run = js.studies.sharded_vmap(scale_from, (*axes, None, 0), static_argnums=(2,))
             go = lambda: run(sc, law, steps, states).samples.u  # noqa: E731
         else:

@@ -415,7 +415,10 @@ def test_plan_built_in_chunks_is_the_plan_built_at_once():
     assert np.abs(np.asarray(dwant.curve)).max() > 0 and np.abs(np.asarray(dwant.terms.st.b)).max() > 0
     assert chunked.memory_analysis().temp_size_in_bytes < 0.25 * at_once.memory_analysis().temp_size_in_bytes
 
-    total = lambda k: jnp.sum(massed(chunk(one, 7), k).curve) + jnp.sum(massed(chunk(one, 7), k).terms.st.b)  # noqa: E731
+    def total(k):
+        plan = massed(chunk(one, 7), k)
+        return jnp.sum(plan.curve) + jnp.sum(plan.terms.st.b)
+
     np.testing.assert_allclose(float(jax.jit(jax.grad(total))(1.0)),
                                float(jnp.sum(dwant.curve) + jnp.sum(dwant.terms.st.b)), rtol=1e-10)
 
