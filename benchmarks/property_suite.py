@@ -2,6 +2,7 @@
 
     python benchmarks/property_suite.py [--cases 100000] [--chunk 2048 [512]] [--seed 0] [--robots rp panda7]
                                         [--json out.json] [--max-seconds S] [--curve 512] [--first-chunk K]
+                                        [--plan-chunk C]
                                         [--loops auto|rolled|unrolled] [--dynamics rnea|rnea_unrolled|rnea_compact|mjx]
     python benchmarks/property_suite.py --merge a.json b.json [...] [--json out.json]
 
@@ -47,6 +48,9 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     ap.add_argument("--curve", type=int, default=CURVE,
                     help="points of the scalers' plan (js.Lookahead.curve_points); 0: none")
+    ap.add_argument("--plan-chunk", type=int, default=0,
+                    help="js.Lookahead.plan_chunk: plan samples evaluated at once per case (0: all; "
+                         "bounds the plan's memory for big chunks of cases)")
     ap.add_argument("--max-seconds", type=float, default=float("inf"), help="per robot; stops after a chunk")
     ap.add_argument("--first-chunk", type=int, default=0,
                     help="skip the seed's first K chunks (drawn and dropped): continue a run cut short")
@@ -88,7 +92,7 @@ def main() -> None:
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
         res.append(run(r, a.cases // len(a.robots), sizes[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
                        on_chunk=dump, curve=a.curve, first_chunk=a.first_chunk, loops=a.loops,
-                       dynamics=a.dynamics))
+                       dynamics=a.dynamics, plan_chunk=a.plan_chunk))
         print(header, row(res[-1]), sep="\n", flush=True)
     print(header, *map(row, res), sep="\n")
 

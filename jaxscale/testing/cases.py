@@ -144,24 +144,28 @@ def draw(name: str, n: int, rng: np.random.Generator):
     return {"w": w, "m": m, "lims": lims, "v": rng.uniform(0.3, 3.0, n), "u0": rng.uniform(0.0, 0.2, n)}
 
 
-def make_case(robot: js.Robot, c: dict, curve: int = CURVE) -> tuple[js.Scaler, js.TimeLaw, jax.Array]:
+def make_case(robot: js.Robot, c: dict, curve: int = CURVE,
+              plan_chunk: int = 0) -> tuple[js.Scaler, js.TimeLaw, jax.Array]:
     """One drawn case as (scaler, time law, u0): its spline, limits, look-ahead 16 and, with
-    ``curve`` > 0, the path's plan; traceable, so a chunk of cases is built under ``vmap``."""
+    ``curve`` > 0, the path's plan, built ``plan_chunk`` samples at a time
+    (``js.Lookahead.plan_chunk``; 0: all at once); traceable, so a chunk of cases is built
+    under ``vmap``."""
     path = js.Path(_spline_fn, {"waypoints": c["w"], "second": c["m"]}, jnp.asarray(1.0))
     lim = js.JointLimits(**{k: js.Limit(lo, hi) for k, (lo, hi) in c["lims"].items()})
-    sc = js.Scaler(path, js.BoundsEstimator(lim, robot=robot, lookahead=js.Lookahead(16, curve_points=curve)), dt=DT)
+    la = js.Lookahead(16, curve_points=curve, plan_chunk=plan_chunk)
+    sc = js.Scaler(path, js.BoundsEstimator(lim, robot=robot, lookahead=la), dt=DT)
     law = js.TimeLaw(jnp.asarray([-1e30, 0.0]), jnp.stack([jnp.stack([c["u0"], 0.0 * c["v"]]),
                                                            jnp.stack([c["u0"], c["v"]])]))
     return sc, law, c["u0"]
 
 
-def run_chunk(robot, c, n_steps, curve: int = CURVE):
+def run_chunk(robot, c, n_steps, curve: int = CURVE, plan_chunk: int = 0):
     """One case, its checks accumulated step by step (memory independent of the horizon).
 
     A ``lax.while_loop`` that stops at the first sample at the path end (or after
     ``n_steps``); under ``vmap`` a chunk runs until its last case is done.
     """
-    sc, law, u0 = make_case(robot, c, curve)
+    sc, law, u0 = make_case(robot, c, curve, plan_chunk)
     lim = sc.estimator.limits
     state, plan = js.scaler.without_plan(js.scaler_init(sc, u0))  # the plan: a constant of the loop
     u_end = sc.path.u_end
@@ -274,11 +278,12 @@ def chunks(name: str, chunk: int, seed: int, first_chunk: int = 0):
 
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE, first_chunk: int = 0,
-        loops: str = "auto", dynamics: str | None = None) -> dict:
+        loops: str = "auto", dynamics: str | None = None, plan_chunk: int = 0) -> dict:
     """Run ``n_cases`` cases in chunks, from chunk ``first_chunk`` of the seed's draws on;
     ``on_chunk(result so far)`` after each chunk. ``loops``: the bisections traced rolled or
     unrolled (``auto``: by platform, jaxscale/_util/loops.py); ``dynamics``: ``js.load_robot``'s
-    (None: its default)."""
+    (None: its default); ``plan_chunk``: ``js.Lookahead.plan_chunk`` (the plan's working
+    memory; its values are the same to rounding)."""
     if loops not in ("auto", "rolled", "unrolled"):
         raise ValueError(f"loops: 'auto', 'rolled' or 'unrolled', got {loops!r}")
     robot = js.load_robot(name) if dynamics is None else js.load_robot(name, dynamics=dynamics)
@@ -287,7 +292,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
     cases = chunks(name, chunk, seed, first_chunk)
     first = first_chunk * chunk  # the number of this call's first case
-    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name], curve)))
+    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name], curve, plan_chunk)))
     counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in KEYS}
     worst_case: dict[str, dict] = {}  # the case of each worst excess, kept beyond MAX_RECORDS
@@ -331,8 +336,8 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         rate_ = done / (time.perf_counter() - t0)
         log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
         res = {"robot": name, "cases": done, "first_case": first, "steps": STEPS[name], "seed": seed, "tol": tol,
-               "curve": curve, "loops": loops, "dynamics": dynamics or "default",
-               "periods": dict(sorted(periods.items())),
+               "curve": curve, "plan_chunk": plan_chunk, "loops": loops,
+               "dynamics": dynamics or "default", "periods": dict(sorted(periods.items())),
                "failed": failed, "violated": violated, "counts": dict(counts), "worst": dict(worst),
                "traversal_time_median": median_time(periods, counts["unfinished"]),
                "seconds": time.perf_counter() - t0, "chunk": chunk,
