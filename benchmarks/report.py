@@ -227,9 +227,11 @@ def section_throughput(res: dict) -> list[str]:
         "look-ahead 16; plan: the points of each path's velocity curve (—: none) and the samples per "
         "path evaluated at once while it is built (`Lookahead.plan_chunk`); plans: the batch's plans "
         "built in a call of their own, the path-steps/s then of the runs from those states alone "
-        "(—: no plan, or built inside the run and timed with it).",
+        "(—: no plan, or built inside the run and timed with it); products: the compact inverse "
+        "dynamics' 3×3 products, element-wise (the CPU's form) or reduced (other platforms').",
         ["robot", "dynamics", "dtype", "plan", "batch", "path-steps/s", "plans [s]", "first call [s]"],
-        lambda d, m: [[x["robot"], x["dynamics"], x["dtype"], _plan_of(m), str(x["batch"]),
+        lambda d, m: [[x["robot"], x["dynamics"] + (f", {x['products']} products" if "products" in x else ""),
+                       x["dtype"], _plan_of(m), str(x["batch"]),
                        _f(x["path_steps_per_s"]), "—" if x.get("plan_s") is None else _f(x["plan_s"], 3),
                        _f(x["first_call_s"], 3)] for x in d["rows"]],
         with_manifest=True)

@@ -2,7 +2,8 @@
 
     python benchmarks/throughput.py [--batches 1 64 1024 ...] [--steps 500] [--robots rp panda7]
                                     [--dynamics rnea mjx] [--loops auto rolled unrolled] [--curve N]
-                                    [--plan-chunk C] [--plan-apart] [--json F]
+                                    [--plan-chunk C] [--plan-apart] [--products auto elementwise reduce]
+                                    [--json F]
 
 All five limits (torque and torque-rate rows of the MJX model), look-ahead 16 (with
 ``--curve N`` each path's N-point velocity curve and speed-term table, built in the batch
@@ -14,7 +15,10 @@ different paths (RP: ellipse axes × U(0.95, 1.05); Panda: random splines) scale
 The first call (compile plus one run of the batch) is reported apart; the run time is the
 median of ``--repeats`` runs after it.
 ``--loops`` traces the bisections rolled or unrolled (``auto``: by platform, the package's
-default; see jaxscale/_loops.py) to compare the two on one device.
+default; see jaxscale/_util/loops.py) to compare the two on one device; ``--products``
+likewise the compact inverse dynamics' 3×3 products (``auto``: by platform, element-wise on
+the CPU, reduced elsewhere; jaxscale/dynamics/_rnea.py), recorded per row for robots whose
+``dynamics="rnea"`` takes the compact form.
 """
 
 from __future__ import annotations
@@ -36,8 +40,10 @@ import numpy as np  # noqa: E402
 
 import jaxscale as js  # noqa: E402
 from jaxscale._util import loops as _loops  # noqa: E402
+from jaxscale.dynamics import _rnea  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
+NDOF = {"rp": 2, "panda7": 7}
 
 
 def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Scaler:
@@ -58,7 +64,7 @@ def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Sca
 
 def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea",
             loops: str = "auto", curve: int = 0, plan_chunk: int = 0,
-            plan_apart: bool = False) -> tuple[float, float, float | None]:
+            plan_apart: bool = False, products: str = "auto") -> tuple[float, float, float | None]:
     """(path-steps/s, first call [s], the plans' build [s] or None): the median of ``repeats``
     runs of the batch after a first one; with ``plan_apart`` the plans are built in a call
     of their own (timed alike) and the runs start from those states."""
@@ -93,7 +99,7 @@ def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: st
             times.append(time.perf_counter() - t0)
         return out, first, statistics.median(times)
 
-    with _loops.style(None if loops == "auto" else loops):
+    with _loops.style(None if loops == "auto" else loops), _rnea.products(None if products == "auto" else products):
         plan_s, first_plan = None, 0.0
         if plan_apart:
             plans = js.studies.sharded_vmap(init, (axes[0], None))
@@ -123,6 +129,8 @@ def main() -> None:
                     help="Lookahead.plan_chunk: plan samples evaluated at once per path (0: all)")
     ap.add_argument("--plan-apart", action="store_true",
                     help="build the plans in a call of their own, timed apart; path-steps/s from the runs alone")
+    ap.add_argument("--products", nargs="*", default=["auto"], choices=["auto", "elementwise", "reduce"],
+                    help="the compact inverse dynamics' 3x3 products (auto: by platform)")
     ap.add_argument("--json", help="write the rows here, with a manifest")
     a = ap.parse_args()
     rows = []
@@ -133,14 +141,20 @@ def main() -> None:
         for dyn in a.dynamics:
             for dt in a.dtypes:
                 for b in a.batches:
-                    for lp in a.loops:
+                    for lp, pr in [(lp, pr) for lp in a.loops for pr in a.products]:
                         rate, comp, plan_s = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp, a.curve,
-                                                     a.plan_chunk, a.plan_apart)
+                                                     a.plan_chunk, a.plan_apart, pr)
                         plans = "—" if plan_s is None else f"{plan_s:.3g}"
-                        print(f"| {name} | {dyn} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} | {plans} |", flush=True)
-                        rows.append({"robot": name, "dynamics": dyn, "loops": lp, "dtype": dt, "batch": b,
-                                     "steps": a.steps, "path_steps_per_s": rate, "first_call_s": comp,
-                                     "plan_s": plan_s})
+                        row = {"robot": name, "dynamics": dyn, "loops": lp, "dtype": dt, "batch": b,
+                               "steps": a.steps, "path_steps_per_s": rate, "first_call_s": comp, "plan_s": plan_s}
+                        form = js.dynamics.rnea_form(NDOF[name]) if dyn == "rnea" else dyn
+                        if form == "rnea_compact":
+                            cpu = jax.default_backend() == "cpu"
+                            row["products"] = pr if pr != "auto" else ("elementwise" if cpu else "reduce")
+                        shown = dyn + (f", {row['products']} products" if "products" in row else "")
+                        print(f"| {name} | {shown} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} | {plans} |",
+                              flush=True)
+                        rows.append(row)
     if a.json:
         from jaxscale.testing.results import write_result
 

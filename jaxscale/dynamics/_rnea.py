@@ -36,13 +36,17 @@ perturbed models batch with ``vmap``); only the tree's structure is static.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+from collections.abc import Iterator
 from typing import NamedTuple
 
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from jax import lax
 
+from .._util.loops import _cpu_only
 from ..path._kinematics import (
     _add,
     _axis_angle,
@@ -180,22 +184,48 @@ def _ancestry(tree: Tree) -> tuple[np.ndarray, np.ndarray]:
     return body, dof
 
 
-def _amm(A, B):
-    """A·B for (..., 3, 3) matrices: the sum of the three outer products A[:, j]·B[j, :],
-    element-wise operations only (a reduction over a size-3 axis, vmapped, runs several
-    times slower on XLA:CPU)."""
+_FORM: str | None = None  # the products' form in inverse_compact; None: by platform (products())
+
+
+@contextlib.contextmanager
+def products(form: str | None) -> Iterator[None]:
+    """Trace :func:`inverse_compact`'s products in ``form`` inside the block: ``"elementwise"``
+    (sums of slices and outer products), ``"reduce"`` (broadcast products summed over their
+    size-3 axis), or None (by platform: element-wise on the CPU, reduced elsewhere). Both are
+    the same pass, equal to rounding; benchmarks and tests force one."""
+    global _FORM
+    if form not in (None, "elementwise", "reduce"):
+        raise ValueError(f"form: 'elementwise', 'reduce' or None, got {form!r}")
+    old, _FORM = _FORM, form
+    try:
+        yield
+    finally:
+        _FORM = old
+
+
+def _amm(A, B, form: str):
+    """A·B for (..., 3, 3) matrices. ``"elementwise"``: the sum of the three outer products
+    A[:, j]·B[j, :] (a size-3 reduction, vmapped, runs several times slower on XLA:CPU);
+    ``"reduce"``: the broadcast product summed over j (faster on a GPU)."""
+    if form == "reduce":
+        return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
     return sum(A[..., :, j:j + 1] * B[..., j:j + 1, :] for j in range(3))
 
 
-def _amv(R, v):
-    """R·v for (..., 3, 3) matrices and (..., 3) vectors, as :func:`_amm` does."""
+def _amv(R, v, form: str):
+    """R·v for (..., 3, 3) matrices and (..., 3) vectors, in ``form`` as :func:`_amm`."""
+    if form == "reduce":
+        return jnp.sum(R * v[..., None, :], axis=-1)
     return sum(R[..., :, j] * v[..., j:j + 1] for j in range(3))
 
 
-def _sum_over(mat: np.ndarray, x):
+def _sum_over(mat: np.ndarray, x, form: str):
     """mat @ x over the body/dof axis: mat a constant 0/1 matrix (r, c) (:func:`_ancestry`),
-    x of shape (..., c, 3): row i is the sum of the x[..., c, :] with mat[i, c] = 1, written
-    as that sum of slices (no product with the matrix, no reduction)."""
+    x of shape (..., c, 3). ``"elementwise"``: row i is the sum of the x[..., c, :] with
+    mat[i, c] = 1, that sum of slices (no product with the matrix, no reduction);
+    ``"reduce"``: the product with the matrix summed over c."""
+    if form == "reduce":
+        return jnp.sum(jnp.asarray(mat, x.dtype)[:, :, None] * x[..., None, :, :], axis=-2)
     rows = []
     for i in range(mat.shape[0]):
         cols = np.flatnonzero(mat[i])
@@ -211,8 +241,16 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
     sum of its ancestors' S q̇, its acceleration the sum of their S q̈ + V ×ₘ S q̇, and the
     force a joint transmits the sum of its subtree's body forces: products with the tree's
     constant ancestry matrices (:func:`_ancestry`). The program's size grows with the number
-    of bodies only through the frames.
+    of bodies only through the frames. The products' form (:func:`products`) is picked by
+    platform when the program is lowered, as :mod:`jaxscale._util.loops` picks its loops.
     """
+    if _FORM is not None or _cpu_only():
+        return _inverse_compact(model, tree, q, dq, ddq, _FORM or "elementwise")
+    return lax.platform_dependent(q, dq, ddq, cpu=functools.partial(_inverse_compact, model, tree, form="elementwise"),
+                                  default=functools.partial(_inverse_compact, model, tree, form="reduce"))
+
+
+def _inverse_compact(model, tree: Tree, q, dq, ddq, form: str):
     dtype = jnp.result_type(q, dq, ddq, float)
     q, dq, ddq = (jnp.asarray(x, dtype) for x in (q, dq, ddq))
     f = lambda x: jnp.asarray(x, dtype)  # noqa: E731
@@ -229,13 +267,13 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
     k = 0
     for i, (par, js) in enumerate(zip(tree.parent, tree.joints, strict=True)):
         R_p, p_p = frames[par]
-        R, p = _amm(R_p, body_rot[i + 1]), p_p + _amv(R_p, body_pos[i + 1])
+        R, p = _amm(R_p, body_rot[i + 1], form), p_p + _amv(R_p, body_pos[i + 1], form)
         for jtype, j, _, da in js:
-            x = _amv(R, axis[k])
+            x = _amv(R, axis[k], form)
             if jtype == HINGE:
-                anchor = p + _amv(R, jnt_pos[j])
-                R = _amm(R, turn[..., k, :, :])
-                p = anchor - _amv(R, jnt_pos[j])
+                anchor = p + _amv(R, jnt_pos[j], form)
+                R = _amm(R, turn[..., k, :, :], form)
+                p = anchor - _amv(R, jnt_pos[j], form)
                 s_w[da], s_v[da] = x, jnp.cross(anchor, x)
             else:
                 p = p + x * th[..., k, None]
@@ -246,23 +284,23 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
     s_w, s_v = jnp.stack(s_w, -2), jnp.stack(s_v, -2)
     qd, qdd = dq[..., None], ddq[..., None]
     # V at each dof's frame, then the per-dof acceleration terms S q̈ + V ×ₘ S q̇
-    w_j, v_j = _sum_over(dof, s_w * qd), _sum_over(dof, s_v * qd)
+    w_j, v_j = _sum_over(dof, s_w * qd, form), _sum_over(dof, s_v * qd, form)
     alpha = jnp.cross(w_j, s_w) * qd + s_w * qdd
     acc = (jnp.cross(w_j, s_v) + jnp.cross(v_j, s_w)) * qd + s_v * qdd
-    w, v = _sum_over(body, s_w * qd), _sum_over(body, s_v * qd)
-    al, a = _sum_over(body, alpha), _sum_over(body, acc) - f(model.opt.gravity)  # base: A₀ = (0, −g)
+    w, v = _sum_over(body, s_w * qd, form), _sum_over(body, s_v * qd, form)
+    al, a = _sum_over(body, alpha, form), _sum_over(body, acc, form) - f(model.opt.gravity)  # base: A₀ = (0, −g)
     # body force about the origin: F = I·A + V ×* (I·V), from mass m, COM c, inertia I_c
     m = f(model.body_mass)[1:, None]
-    c = p + _amv(R, f(model.body_ipos)[1:])
-    Rc = _amm(R, quat_to_rot(f(model.body_iquat)[1:]))
-    I_c = _amm(Rc * f(model.body_inertia)[1:, None, :], jnp.swapaxes(Rc, -1, -2))
+    c = p + _amv(R, f(model.body_ipos)[1:], form)
+    Rc = _amm(R, quat_to_rot(f(model.body_iquat)[1:]), form)
+    I_c = _amm(Rc * f(model.body_inertia)[1:, None, :], jnp.swapaxes(Rc, -1, -2), form)
     h = m * (v + jnp.cross(w, c))  # linear momentum
-    L = _amv(I_c, w) + jnp.cross(c, h)  # angular momentum about the origin
+    L = _amv(I_c, w, form) + jnp.cross(c, h)  # angular momentum about the origin
     ac = m * (a + jnp.cross(al, c))
-    n = _amv(I_c, al) + jnp.cross(c, ac) + jnp.cross(w, L) + jnp.cross(v, h)
+    n = _amv(I_c, al, form) + jnp.cross(c, ac) + jnp.cross(w, L) + jnp.cross(v, h)
     fl = ac + jnp.cross(w, h)
     # the force through each dof's joint: its body's subtree, τ = Sᵀ F̄
-    tau = jnp.sum(s_w * _sum_over(body.T, n) + s_v * _sum_over(body.T, fl), axis=-1)
+    tau = jnp.sum(s_w * _sum_over(body.T, n, form) + s_v * _sum_over(body.T, fl, form), axis=-1)
     passive = f(model.dof_armature) * ddq + f(model.dof_damping) * dq
     return tau + passive + _stiffness(model, tree, q, dtype)
 

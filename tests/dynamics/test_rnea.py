@@ -67,6 +67,34 @@ def test_tree_model_matches_c_api_in_every_dynamics_path(form):
         np.testing.assert_allclose(np.asarray(f(mjx_rob, q, dq, ddq)), want, rtol=1e-8, atol=1e-8)
 
 
+@pytest.mark.parametrize("form", ["elementwise", "reduce", "by platform"])
+def test_compact_products_in_each_form_match_c_api(form, monkeypatch):
+    """``rnea_compact``'s products as sums of slices (the CPU's form), as size-3 reductions
+    (other platforms'), and picked by ``lax.platform_dependent`` when lowered (traced here as
+    off a CPU-only process: both branches, the CPU's lowered): τ against MuJoCo's C API,
+    batched under vmap, with its derivative in q against central differences."""
+    from jaxscale.dynamics import _rnea
+
+    m = js.mj_model(TREE)
+    rob = js.load_robot(TREE, dynamics="rnea_compact")
+    if form == "by platform":
+        monkeypatch.setattr(_rnea, "_cpu_only", lambda: False)
+    with _rnea.products(None if form == "by platform" else form):
+        f = jax.jit(jax.vmap(lambda q, dq, ddq: rob.inverse_dynamics(q, dq, ddq)
+                             - rob.coulomb * jnp.tanh(dq / rob.eps)))
+        q, dq, ddq = np.random.default_rng(7).normal(size=(3, 6, 5))
+        got = np.asarray(f(q, dq, ddq))
+        e, h = np.eye(5)[2], 1e-6
+        d_tau = jax.jit(lambda q: jax.jvp(lambda x: rob.inverse_dynamics(x, dq[0], ddq[0]), (q,), (e,))[1])(q[0])
+    for i in range(6):
+        np.testing.assert_allclose(got[i], _c_inverse(m, q[i], dq[i], ddq[i]), rtol=1e-10, atol=1e-10)
+    fd = (_c_inverse(m, q[0] + h * e, dq[0], ddq[0]) - _c_inverse(m, q[0] - h * e, dq[0], ddq[0])) / (2 * h)
+    np.testing.assert_allclose(np.asarray(d_tau), fd, rtol=1e-6, atol=1e-6)
+    with pytest.raises(ValueError, match="form"):
+        with _rnea.products("matmul"):
+            pass
+
+
 def test_leading_batch_axes_broadcast_like_vmap():
     rob = js.load_robot("panda7")
     rng = np.random.default_rng(1)
