@@ -25,8 +25,9 @@ Two forms of the same pass (equal to rounding, 1e-14 on the test models):
   (:func:`jaxscale.dynamics.rnea_form`).
 - :func:`inverse_compact` (``dynamics="rnea_compact"``; the default's form above 4 dof): only
   the frames are placed body by body; the motion and the forces are array operations over all
-  bodies at once (sums over the tree's constant ancestry matrices, the 3×3 products as sums
-  of outer products: element-wise operations only, which vmap well). A program ~2.6× smaller
+  bodies at once (sums over the tree's constant ancestry matrices and 3×3 products; on the
+  CPU as sums of slices and outer products, element-wise operations only, which vmap well
+  there; elsewhere as reductions, faster on a GPU: :func:`products`). A program ~2.6× smaller
   for that step, compiled 4.5× faster, and an unbatched step with look-ahead ~2.3× faster
   (docs/performance.md).
 
