@@ -67,6 +67,8 @@ def test_torque_rows_hold_for_every_friction_in_the_band():
         assert est.torques.band_lo is not None  # the estimate reports the range it used
 
 
+@pytest.mark.slow  # ~115 s: two 4000-period batches compiled; CI keeps the band's bounds against their
+# closed form (above); benchmarks/results/friction_rp_cpu.json runs this on 64 cases and four bands
 def test_robust_rows_keep_the_torque_limits_under_mujoco_friction_loss():
     """Random RP splines, limits and speeds (the property suite's cases; V₂ = 2 against torque
     limits of 10–30): the model's tanh term keeps the limits for the model but MuJoCo's friction loss,

@@ -372,15 +372,10 @@ def test_lookahead_anticipation_does_not_block_braking_behind_the_next_sample():
     np.testing.assert_allclose(np.asarray(with_la.ddu_min), np.asarray(without.ddu_min), rtol=1e-9)
 
 
-def test_plan_built_in_chunks_is_the_plan_built_at_once():
-    """``Lookahead.plan_chunk``: the plan's samples and its table evaluated a chunk at a time
-    (a lax.map over chunks, the last padded) against all at once, on the RP spline with
-    torque and torque-rate rows: 127 samples and 64 table rows in chunks of 7 (both padded)
-    and, vmapped over three paths, of 16 (the samples padded by one, the table not: path 1
-    among three against path 1 alone). The same to rounding (measured: ≤ 2e-13 relative,
-    where XLA fuses the program differently), the same derivative in the links' masses and
-    the velocity limits, forward and reverse, and XLA's working memory for the build a small
-    fraction of the all-at-once one."""
+def _chunk_case():
+    """The RP spline batch of the chunked-plan tests (three paths, torque and torque-rate rows,
+    a 64-point plan refined twice), its path 1 alone, a way to set plan_chunk, and the plan
+    with the links' masses and the joints' velocity limits scaled by k."""
     rng = np.random.default_rng(5)
     wp = np.asarray(js.paper.rp_ellipse()(0.0)) + rng.uniform(-0.4, 0.4, (3, 5, 2))
     sc = js.Scaler(js.spline_path(wp),
@@ -390,19 +385,30 @@ def test_plan_built_in_chunks_is_the_plan_built_at_once():
     def chunk(s, c):
         return js.scaler.with_estimator(s, lookahead=dataclasses.replace(s.estimator.lookahead, plan_chunk=c))
 
-    def close(got, want):
-        for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
-            w = np.asarray(w)
-            np.testing.assert_allclose(np.asarray(g), w, rtol=1e-12, atol=1e-12 * np.abs(w).max())
-
-    path_of = lambda i: js.Scaler(jax.tree.map(lambda x: x[i], sc.path), sc.estimator, dt=sc.dt)  # noqa: E731
-    one = path_of(1)
-
-    def massed(s, k):  # the plan with the links' masses and the joints' velocity limits scaled by k
+    def massed(s, k):
         lim = s.estimator.limits
         return js.bounds.build_plan(js.scaler.with_estimator(s, robot=js.perturb_robot(s.estimator.robot, mass=k),
                                                              limits=lim._replace(qd=js.Limit(lim.qd.lo * k,
                                                                                              lim.qd.hi * k))))
+
+    one = js.Scaler(jax.tree.map(lambda x: x[1], sc.path), sc.estimator, dt=sc.dt)
+    return sc, one, chunk, massed
+
+
+def _close(got, want):
+    for g, w in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
+        w = np.asarray(w)
+        np.testing.assert_allclose(np.asarray(g), w, rtol=1e-12, atol=1e-12 * np.abs(w).max())
+
+
+def test_plan_built_in_chunks_is_the_plan_built_at_once():
+    """``Lookahead.plan_chunk``: the plan's samples and its table evaluated a chunk at a time
+    (a lax.map over chunks, the last padded) against all at once, on an RP spline with
+    torque and torque-rate rows: 127 samples and 64 table rows in chunks of 7 (both padded).
+    The same to rounding (measured: ≤ 2e-13 relative, where XLA fuses the program
+    differently), the same derivative in the links' masses and the velocity limits (forward
+    mode), and XLA's working memory for the build a small fraction of the all-at-once one."""
+    _, one, chunk, massed = _chunk_case()
 
     def tangent(s):  # (the plan, its derivative in k at k = 1), one compiled program
         return jax.jit(lambda: jax.jvp(lambda k: massed(s, k), (1.0,), (1.0,))).lower().compile()
@@ -410,10 +416,23 @@ def test_plan_built_in_chunks_is_the_plan_built_at_once():
     at_once, chunked = tangent(one), tangent(chunk(one, 7))
     (want, dwant), (got, dgot) = at_once(), chunked()
     assert want.curve.shape == (127,) and want.terms.mass.shape == (64, 2, 2)
-    close(got, want)
-    close(dgot, dwant)
+    _close(got, want)
+    _close(dgot, dwant)
     assert np.abs(np.asarray(dwant.curve)).max() > 0 and np.abs(np.asarray(dwant.terms.st.b)).max() > 0
     assert chunked.memory_analysis().temp_size_in_bytes < 0.25 * at_once.memory_analysis().temp_size_in_bytes
+
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="plan_chunk"):
+            js.bounds.build_plan(chunk(one, bad))
+
+
+@pytest.mark.slow  # ~30 s: two more programs; CI keeps the chunked plan's values and jvp (above)
+def test_plan_built_in_chunks_in_reverse_mode_and_in_a_batch():
+    """The chunked plan (chunks of 7) differentiated in reverse mode gives the forward-mode
+    derivative of the plan built at once, and vmapped over three paths in chunks of 16 (the
+    samples padded by one, the table not) its path 1 is path 1's plan built alone at once."""
+    sc, one, chunk, massed = _chunk_case()
+    want, dwant = jax.jit(lambda: jax.jvp(lambda k: massed(one, k), (1.0,), (1.0,)))()
 
     def total(k):
         plan = massed(chunk(one, 7), k)
@@ -421,10 +440,5 @@ def test_plan_built_in_chunks_is_the_plan_built_at_once():
 
     np.testing.assert_allclose(float(jax.jit(jax.grad(total))(1.0)),
                                float(jnp.sum(dwant.curve) + jnp.sum(dwant.terms.st.b)), rtol=1e-10)
-
     plans = jax.jit(jax.vmap(js.bounds.build_plan, in_axes=(js.batch_axes(sc, "path"),)))(chunk(sc, 16))
-    close(jax.tree.map(lambda x: x[1], plans), want)  # path 1 among three, as built alone at once
-
-    for bad in (-1, 2.5, True):
-        with pytest.raises(ValueError, match="plan_chunk"):
-            js.bounds.build_plan(chunk(one, bad))
+    _close(jax.tree.map(lambda x: x[1], plans), want)  # path 1 among three, as built alone at once

@@ -26,10 +26,13 @@ def _double_s_time(L, V, A, J):
     return 4 * (L / (2 * J)) ** (1 / 3)
 
 
+_s2a_jit = jax.jit(_s2a)  # called once per simulated period: compiled once, not op by op
+
+
 def _braking_bruteforce(g, a, rp, rm, ap, am):
     total = 0.0
     for _ in range(200000):
-        t = float(np.clip(_s2a(jnp.asarray(g), rp, rm), -am, ap))
+        t = float(np.clip(_s2a_jit(jnp.asarray(g), rp, rm), -am, ap))
         a = float(np.clip(t, a - rm, a + rp))
         g += a
         total += g
@@ -40,6 +43,7 @@ def _braking_bruteforce(g, a, rp, rm, ap, am):
 
 def test_braking_displacement_closed_form_matches_simulation():
     rng = np.random.default_rng(1)
+    draws = []
     for _ in range(150):
         rp, rm = rng.uniform(0.1, 1.0, 2)
         s = max(rp, rm)
@@ -47,9 +51,12 @@ def test_braking_displacement_closed_form_matches_simulation():
         ap, am = rng.uniform(0.3, 40.0, 2)
         g = float(rng.normal() * rng.choice([0.5, 10.0, 2000.0]))
         a = float(rng.uniform(-1.3 * am, 1.3 * ap))
-        got = float(_braking_displacement(jnp.asarray(g), jnp.asarray(a), rp, rm, ap, am))
-        want = _braking_bruteforce(g, a, rp, rm, ap, am)
-        assert abs(got - want) <= 1e-9 * (1.0 + abs(want))
+        draws.append((g, a, rp, rm, ap, am))
+    # the closed form once for all draws (one program; eagerly, one dispatch per operation)
+    got = np.asarray(jax.jit(jax.vmap(_braking_displacement))(*map(jnp.asarray, zip(*draws, strict=True))))
+    for x, d in zip(got, draws, strict=True):
+        want = _braking_bruteforce(*d)
+        assert abs(float(x) - want) <= 1e-9 * (1.0 + abs(want)), d
 
 
 def test_rest_to_rest_symmetric_matches_analytic_double_s():
