@@ -94,12 +94,13 @@ def test_held_joints_are_mujocos_complete_model_at_the_held_position():
     full = js.mj_model(PANDA / "panda.xml")
     assert full.nv == 9
     d = mujoco.MjData(full)
+    inv = jax.jit(arm.inverse_dynamics)  # one program, not each operation dispatched eagerly
     for q, dq, ddq, _ in _states(7):
         d.qpos[:] = [*q, 0.03, 0.01]
         d.qvel[:] = [*dq, 0, 0]
         d.qacc[:] = [*ddq, 0, 0]
         mujoco.mj_inverse(full, d)
-        tau = np.asarray(arm.inverse_dynamics(jnp.asarray(q), jnp.asarray(dq), jnp.asarray(ddq)))
+        tau = np.asarray(inv(jnp.asarray(q), jnp.asarray(dq), jnp.asarray(ddq)))
         np.testing.assert_allclose(tau, d.qfrc_inverse[:7], rtol=1e-10, atol=1e-10)
     # the check can fail: the fingers' position moves the arm's torques by more than the tolerance
     other = js.load_robot(PANDA / "scene.xml", joints=ARM)
@@ -144,6 +145,7 @@ def test_holding_a_hinge_or_slide_anywhere_in_the_chain(held):
     full = js.mj_model(OFFSET_CHAIN)
     d = mujoco.MjData(full)
     idx = [full.joint(j).id for j in keep]
+    inv = jax.jit(robot.inverse_dynamics)  # mjx.inverse eagerly: thousands of operations dispatched one by one
     for q, dq, ddq, _ in _states(len(keep), seed=3):
         d.qpos[:] = full.qpos0
         d.qvel[:], d.qacc[:] = 0, 0
@@ -151,12 +153,12 @@ def test_holding_a_hinge_or_slide_anywhere_in_the_chain(held):
             d.qpos[full.joint(name).qposadr[0]] = v
         d.qpos[idx], d.qvel[idx], d.qacc[idx] = q, dq, ddq
         mujoco.mj_inverse(full, d)
-        tau = np.asarray(robot.inverse_dynamics(jnp.asarray(q), jnp.asarray(dq), jnp.asarray(ddq)))
+        tau = np.asarray(inv(jnp.asarray(q), jnp.asarray(dq), jnp.asarray(ddq)))
         np.testing.assert_allclose(tau, d.qfrc_inverse[idx], rtol=1e-10, atol=1e-10)
     rnea = js.load_robot(OFFSET_CHAIN, joints=keep, hold=held)
     q, dq, ddq, _ = _states(len(keep), seed=4)[0]
     args = (jnp.asarray(q), jnp.asarray(dq), jnp.asarray(ddq))
-    np.testing.assert_allclose(rnea.inverse_dynamics(*args), robot.inverse_dynamics(*args), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(rnea.inverse_dynamics(*args), inv(*args), rtol=1e-10, atol=1e-10)
 
 
 def test_a_missing_mesh_that_gives_a_body_its_inertia_is_named(tmp_path):
