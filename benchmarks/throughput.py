@@ -43,7 +43,6 @@ from jaxscale._util import loops as _loops  # noqa: E402
 from jaxscale.dynamics import _rnea  # noqa: E402
 
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, -0.785])
-NDOF = {"rp": 2, "panda7": 7}
 
 
 def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Scaler:
@@ -64,10 +63,11 @@ def batch_scaler(name: str, batch: int, dtype, dynamics: str = "rnea") -> js.Sca
 
 def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: str = "rnea",
             loops: str = "auto", curve: int = 0, plan_chunk: int = 0,
-            plan_apart: bool = False, products: str = "auto") -> tuple[float, float, float | None]:
-    """(path-steps/s, first call [s], the plans' build [s] or None): the median of ``repeats``
-    runs of the batch after a first one; with ``plan_apart`` the plans are built in a call
-    of their own (timed alike) and the runs start from those states."""
+            plan_apart: bool = False, products: str = "auto") -> tuple[float, float, float | None, str | None]:
+    """(path-steps/s, first call [s], the plans' build [s] or None, the compact inverse
+    dynamics' products or None where the robot's dynamics is not that form): the median of
+    ``repeats`` runs of the batch after a first one; with ``plan_apart`` the plans are built
+    in a call of their own (timed alike) and the runs start from those states."""
     sc = batch_scaler(name, batch, dtype, dynamics)
     law = js.constant_speed(2.0)
     law = jax.tree.map(lambda x: jnp.asarray(x, dtype), law)
@@ -111,7 +111,8 @@ def measure(name: str, batch: int, steps: int, repeats: int, dtype, dynamics: st
             go = lambda: run(sc, law, steps, u0).samples.u  # noqa: E731
         u, first, t = timed(go)
         assert u.dtype == dtype and bool(jnp.all(jnp.isfinite(u)))
-    return batch * steps / t, first + first_plan, plan_s
+        form = _rnea.PRODUCTS.current() if sc.estimator.robot.dynamics == "rnea_compact" else None
+    return batch * steps / t, first + first_plan, plan_s, form
 
 
 def main() -> None:
@@ -142,15 +143,13 @@ def main() -> None:
             for dt in a.dtypes:
                 for b in a.batches:
                     for lp, pr in [(lp, pr) for lp in a.loops for pr in a.products]:
-                        rate, comp, plan_s = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp, a.curve,
-                                                     a.plan_chunk, a.plan_apart, pr)
+                        rate, comp, plan_s, form = measure(name, b, a.steps, a.repeats, jnp.dtype(dt), dyn, lp,
+                                                           a.curve, a.plan_chunk, a.plan_apart, pr)
                         plans = "—" if plan_s is None else f"{plan_s:.3g}"
                         row = {"robot": name, "dynamics": dyn, "loops": lp, "dtype": dt, "batch": b,
                                "steps": a.steps, "path_steps_per_s": rate, "first_call_s": comp, "plan_s": plan_s}
-                        form = js.dynamics.rnea_form(NDOF[name]) if dyn == "rnea" else dyn
-                        if form == "rnea_compact":
-                            cpu = jax.default_backend() == "cpu"
-                            row["products"] = pr if pr != "auto" else ("elementwise" if cpu else "reduce")
+                        if form is not None:
+                            row["products"] = form
                         shown = dyn + (f", {row['products']} products" if "products" in row else "")
                         print(f"| {name} | {shown} | {lp} | {dt} | {b} | {rate:.3g} | {comp:.0f} | {plans} |",
                               flush=True)

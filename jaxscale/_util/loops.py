@@ -24,21 +24,50 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-_STYLE: str | None = None  # None: by platform; "rolled" or "unrolled": forced
 TRACER = getattr(jax.core, "Tracer", jax.Array)  # only traced inputs can be batched or carry tangents
 
 
-@contextlib.contextmanager
-def style(name: str | None) -> Iterator[None]:
-    """Trace loops as ``"rolled"`` or ``"unrolled"`` inside the block (None: by platform)."""
-    global _STYLE
-    if name not in (None, "rolled", "unrolled"):
-        raise ValueError(f"name: 'rolled', 'unrolled' or None, got {name!r}")
-    old, _STYLE = _STYLE, name
-    try:
-        yield
-    finally:
-        _STYLE = old
+class PlatformChoice:
+    """Variants of one computation, picked by platform when the program is lowered (the
+    ``cpu`` variant on XLA:CPU, ``other`` elsewhere), or forced by :meth:`force` while a
+    block traces (benchmarks, tests).
+
+    ``lax.platform_dependent`` traces every variant; where jax's default backend is the CPU
+    (:func:`_cpu_only`) the ``cpu`` variant is traced alone.
+    """
+
+    def __init__(self, arg: str, cpu: str, other: str):
+        self.arg, self.cpu, self.other = arg, cpu, other
+        self.forced: str | None = None
+
+    @contextlib.contextmanager
+    def force(self, name: str | None) -> Iterator[None]:
+        """Trace the ``name`` variant inside the block (None: by platform)."""
+        if name not in (None, self.cpu, self.other):
+            raise ValueError(f"{self.arg}: {self.cpu!r}, {self.other!r} or None, got {name!r}")
+        old, self.forced = self.forced, name
+        try:
+            yield
+        finally:
+            self.forced = old
+
+    def current(self) -> str:
+        """The variant a program lowered now for jax's default backend gets."""
+        if self.forced is not None:
+            return self.forced
+        return self.cpu if _cpu_only() else self.other
+
+    def __call__(self, variants: dict[str, Callable], *args):
+        """``variants[name](*args)`` for the variant picked (forced, or by platform)."""
+        if self.forced is not None:
+            return variants[self.forced](*args)
+        if _cpu_only():
+            return variants[self.cpu](*args)
+        return lax.platform_dependent(*args, cpu=variants[self.cpu], default=variants[self.other])
+
+
+LOOPS = PlatformChoice("name", cpu="rolled", other="unrolled")
+style = LOOPS.force  # style("rolled" | "unrolled" | None): trace loops so inside the block
 
 
 def rounds(n: int, body: Callable, init, until_converged: Callable | None = None, unroll: int | bool = True):
@@ -65,13 +94,7 @@ def rounds(n: int, body: Callable, init, until_converged: Callable | None = None
             return c
         return lax.fori_loop(0, n, lambda _, x: body(x), c, unroll=unroll)
 
-    if _STYLE == "rolled":
-        return rolled(init)
-    if _STYLE == "unrolled":
-        return unrolled(init)
-    if _cpu_only():
-        return rolled(init)
-    return lax.platform_dependent(init, cpu=rolled, default=unrolled)
+    return LOOPS({"rolled": rolled, "unrolled": unrolled}, init)
 
 
 def _cpu_only() -> bool:

@@ -37,17 +37,14 @@ perturbed models batch with ``vmap``); only the tree's structure is static.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-from collections.abc import Iterator
 from typing import NamedTuple
 
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from jax import lax
 
-from .._util.loops import _cpu_only
+from .._util.loops import PlatformChoice
 from ..path._kinematics import (
     _add,
     _axis_angle,
@@ -185,23 +182,12 @@ def _ancestry(tree: Tree) -> tuple[np.ndarray, np.ndarray]:
     return body, dof
 
 
-_FORM: str | None = None  # the products' form in inverse_compact; None: by platform (products())
-
-
-@contextlib.contextmanager
-def products(form: str | None) -> Iterator[None]:
-    """Trace :func:`inverse_compact`'s products in ``form`` inside the block: ``"elementwise"``
-    (sums of slices and outer products), ``"reduce"`` (broadcast products summed over their
-    size-3 axis), or None (by platform: element-wise on the CPU, reduced elsewhere). Both are
-    the same pass, equal to rounding; benchmarks and tests force one."""
-    global _FORM
-    if form not in (None, "elementwise", "reduce"):
-        raise ValueError(f"form: 'elementwise', 'reduce' or None, got {form!r}")
-    old, _FORM = _FORM, form
-    try:
-        yield
-    finally:
-        _FORM = old
+PRODUCTS = PlatformChoice("form", cpu="elementwise", other="reduce")
+# products("elementwise" | "reduce" | None): trace inverse_compact's products in that form
+# inside the block: sums of slices and outer products, or broadcast products summed over
+# their size-3 axis (None: by platform). The same pass, equal to rounding; benchmarks and
+# tests force one.
+products = PRODUCTS.force
 
 
 def _amm(A, B, form: str):
@@ -245,10 +231,8 @@ def inverse_compact(model, tree: Tree, q, dq, ddq):
     of bodies only through the frames. The products' form (:func:`products`) is picked by
     platform when the program is lowered, as :mod:`jaxscale._util.loops` picks its loops.
     """
-    if _FORM is not None or _cpu_only():
-        return _inverse_compact(model, tree, q, dq, ddq, _FORM or "elementwise")
-    return lax.platform_dependent(q, dq, ddq, cpu=functools.partial(_inverse_compact, model, tree, form="elementwise"),
-                                  default=functools.partial(_inverse_compact, model, tree, form="reduce"))
+    forms = {f: functools.partial(_inverse_compact, model, tree, form=f) for f in ("elementwise", "reduce")}
+    return PRODUCTS(forms, q, dq, ddq)
 
 
 def _inverse_compact(model, tree: Tree, q, dq, ddq, form: str):

@@ -73,12 +73,13 @@ def test_compact_products_in_each_form_match_c_api(form, monkeypatch):
     (other platforms'), and picked by ``lax.platform_dependent`` when lowered (traced here as
     off a CPU-only process: both branches, the CPU's lowered): τ against MuJoCo's C API,
     batched under vmap, with its derivative in q against central differences."""
+    from jaxscale._util import loops
     from jaxscale.dynamics import _rnea
 
     m = js.mj_model(TREE)
     rob = js.load_robot(TREE, dynamics="rnea_compact")
     if form == "by platform":
-        monkeypatch.setattr(_rnea, "_cpu_only", lambda: False)
+        monkeypatch.setattr(loops, "_cpu_only", lambda: False)
     with _rnea.products(None if form == "by platform" else form):
         f = jax.jit(jax.vmap(lambda q, dq, ddq: rob.inverse_dynamics(q, dq, ddq)
                              - rob.coulomb * jnp.tanh(dq / rob.eps)))
