@@ -489,7 +489,7 @@ def targets(res: dict) -> list[str]:
     gpu_rate = [(x["path_steps_per_s"], x.get("plan_s")) for n, r in res.items() if n.startswith("throughput")
                 and str(r["manifest"].get("machine", {}).get("device", "")).startswith("gpu")
                 for x in r["data"]["rows"] if x["robot"] == "panda7" and x["batch"] >= 65536]
-    best = max(gpu_rate, default=None)
+    best = max(gpu_rate, default=None, key=lambda r: r[0])  # by rate alone (plan_s may be None)
     add("GPU: ≥ 1e8 path-steps/s, 7-DOF, τ and τ̇, batch ≥ 65 536",
         "not measured with the current code" if best is None else
         f"{best[0]:.3g} path-steps/s" + ("" if best[1] is None else f" (the batch's plans apart: {best[1]:.3g} s)"),
