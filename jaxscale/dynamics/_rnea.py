@@ -192,7 +192,8 @@ products = PRODUCTS.force
 
 def _amm(A, B, form: str):
     """A·B for (..., 3, 3) matrices. ``"elementwise"``: the sum of the three outer products
-    A[:, j]·B[j, :] (a size-3 reduction, vmapped, runs several times slower on XLA:CPU);
+    A[:, j]·B[j, :] (with size-3 reductions, vmapped, XLA:CPU ran the 7-DOF torque and torque
+    rate 2–5× slower at batches of 64 to 1024);
     ``"reduce"``: the broadcast product summed over j (faster on a GPU)."""
     if form == "reduce":
         return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)

@@ -101,9 +101,10 @@ def test_a_state_whose_plan_is_not_the_scalers():
     sc, other = _planned(), _planned(curve_points=9)
     ref = js.reference_at(LAW, jnp.asarray(0.0), 1.0)
     state = js.scaler_init(sc)
-    jax.eval_shape(lambda s, r: js.scaler_step(sc, s, r), state, ref)  # its own state: fine (traced:
-    # an eager step dispatches its thousands of operations one by one; the compiled step below
-    # takes the concrete state)
+    # its own state: fine, traced (an eager step dispatches its thousands of operations one by
+    # one) and the step's check of the concrete plan
+    jax.eval_shape(lambda s, r: js.scaler_step(sc, s, r), state, ref)
+    js.bounds.check_plan(sc, state.lookahead.plan)
     plain = js.Scaler(PATH, js.BoundsEstimator(LIM, lookahead=js.Lookahead(4)))
     for scaler, st in ((other, state), (sc, js.scaler_init(plain)), (plain, state)):
         raises(ValueError, "state.lookahead.plan", js.scaler_step, scaler, st, ref)
