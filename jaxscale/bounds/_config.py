@@ -32,8 +32,8 @@ class Lookahead:
 
     Attributes:
       points: preview points N (static; 0: no look-ahead, the paper's estimator alone).
-      horizon: preview length τ in seconds at the current speed u̇; the points lie at
-        u + s₀ + u̇·τ·(i/N)², i = 0…N.
+      horizon: preview length τ in seconds at the speed v_h = max(u̇, the peak speed of the
+        ramp ü → 0); the points lie at u + s₀ + v_h·τ·(i/N)², i = 0…N (s₀: the ramp's length).
       safety: factor ∈ (0, 1] on the braking jerk and acceleration the look-ahead counts on.
       curve_points: points n of the path's plan (static; 0: none): R⁺ sampled once along the
         whole path on n − 1 braking cells (:func:`~jaxscale.bounds.build_plan`); the

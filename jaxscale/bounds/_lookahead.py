@@ -69,7 +69,8 @@ class Preview(NamedTuple):
 def lookahead(scaler: Config, pt: Point, report: BoundsReport) -> BoundsReport:
     """Lower R⁺ so that braking can still meet the velocity bound ahead (preview).
 
-    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + u̇·τ·(i/N)²
+    The velocity bound w_i = R⁺(u_i) is evaluated at N preview points u_i = u + s₀ + v_h·τ·(i/N)²
+    (v_h: the larger of u̇ and the peak speed of the ramp ü → 0, see :func:`preview`)
     (w = 0 at the path end u_end, where the motion must stop).
     With a braking deceleration A and jerk J, times ``Lookahead.safety``, the distance to
     brake from v to w (acceleration 0 at both ends) is (v + w)/2·t with t the duration of
@@ -213,14 +214,21 @@ def ramp_plan(scaler: Config, pt: Point, s: _State, report: BoundsReport) -> tup
 
 
 def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
-    """Phase 2: the preview points u + s₀ + u̇·τ·(i/N)² (dense near u, where a falling bound
+    """Phase 2: the preview points u + s₀ + v_h·τ·(i/N)² (dense near u, where a falling bound
     matters first), their path derivatives, speed terms, velocity bound (0 at the path end,
     where the motion must stop) and S⁺ at the peak speed; the jerk rows now; and the velocity
     curve's braking targets in the horizon, each with the authority of the preview points
-    before it."""
+    before it.
+
+    The horizon is τ at v_h = max(u̇, the ramp's peak speed): the motion reaches the peak
+    speed before braking can begin, and brakes from there. Invariant: the horizon's length
+    never shrinks as ü grows at a given u̇ (a horizon at u̇ alone is ~0 when the motion
+    leaves rest with a large ü, and a bound that falls just beyond it was seen only once the
+    motion was already too fast to brake for it)."""
     n, u, du, u_end, s0 = scaler.estimator.lookahead.points, s.u, s.du, s.u_end, ramp.s
     frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2
-    delta = s0 + jnp.maximum(du, 1e-3) * scaler.estimator.lookahead.horizon * frac
+    v_h = jnp.maximum(jnp.maximum(du, ramp.v_peak), 1e-3)
+    delta = s0 + v_h * scaler.estimator.lookahead.horizon * frac
     ui = jnp.minimum(u + delta, u_end)
     delta = jnp.maximum(ui - s.u_next - s0, 0.0)
 

@@ -70,10 +70,11 @@ MAX_RECORDS = 200  # failing cases kept (inputs and excesses) per robot
 CURVE = 512  # points of the scaler's plan (js.Lookahead.curve_points; 0: none); --curve
 
 
-# The horizon in periods; the median traversal takes 2–2.5 s. RP: 12 s, since 2 of the 254 016
+# The horizon in periods; the median traversal takes 2–2.5 s. 12 s for both: 2 of the 254 016
 # RP cases of seeds 16 and 17 were still moving at 6 s (u̇ 0.11 and 0.17) and finish in 6.02 and
-# 6.06 s; a chunk runs only until its slowest case is done.
-STEPS = {"panda7": 6000, "rp": 12000}
+# 6.06 s, and Panda case 20753 of seed 1702 (a long stretch at R⁺ ≈ 0.15) in 7.006 s; a chunk
+# runs only until its slowest case is done.
+STEPS = {"panda7": 12000, "rp": 12000}
 
 
 def nominal(name: str) -> js.JointLimits:

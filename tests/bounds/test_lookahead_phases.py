@@ -91,8 +91,10 @@ def test_preview_points_and_their_velocity_bound(phases):
     u_end = float(sc.path.u_end)
     frac = (np.arange(n + 1) / n) ** 2
     horizon = float(sc.estimator.lookahead.horizon)
-    expect = np.minimum(np.asarray(u)[:, None] + np.asarray(r.s)[:, None]
-                        + np.maximum(np.asarray(du), 1e-3)[:, None] * horizon * frac, u_end)
+    # the horizon at the larger of u̇ and the ramp's peak speed (the ramp ü → 0 comes first)
+    v_h = np.maximum(np.maximum(np.asarray(du), np.asarray(r.v_peak)), 1e-3)
+    assert np.any(np.asarray(r.v_peak) > 1.5 * np.maximum(np.asarray(du), 1e-3))  # the peak decides some
+    expect = np.minimum(np.asarray(u)[:, None] + np.asarray(r.s)[:, None] + v_h[:, None] * horizon * frac, u_end)
     np.testing.assert_allclose(ui, expect, rtol=1e-12)
     past = ui >= u_end
     assert np.all(w[past] == 0.0)
