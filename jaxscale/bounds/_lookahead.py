@@ -221,10 +221,9 @@ def preview(scaler: Config, pt: Point, s: _State, ramp: Ramp) -> Preview:
     before it.
 
     The horizon is τ at v_h = max(u̇, the ramp's peak speed): the motion reaches the peak
-    speed before braking can begin, and brakes from there. Invariant: the horizon's length
-    never shrinks as ü grows at a given u̇ (a horizon at u̇ alone is ~0 when the motion
-    leaves rest with a large ü, and a bound that falls just beyond it was seen only once the
-    motion was already too fast to brake for it)."""
+    speed before braking can begin, and brakes from there. Invariant: the horizon covers the
+    ramp and τ at the fastest speed the motion has before it can brake, so it never shrinks
+    as ü grows at a given u̇."""
     n, u, du, u_end, s0 = scaler.estimator.lookahead.points, s.u, s.du, s.u_end, ramp.s
     frac = (jnp.arange(0, n + 1, dtype=u.dtype) / n) ** 2
     v_h = jnp.maximum(jnp.maximum(du, ramp.v_peak), 1e-3)
