@@ -2,7 +2,7 @@
 
     python benchmarks/property_suite.py [--cases 100000] [--chunk 2048 [512]] [--seed 0] [--robots rp panda7]
                                         [--json out.json] [--max-seconds S] [--curve 512] [--first-chunk K]
-                                        [--plan-chunk C]
+                                        [--plan-chunk C] [--split-steps 3500] [--straggler-batch B]
                                         [--loops auto|rolled|unrolled] [--dynamics rnea|rnea_unrolled|rnea_compact|mjx]
     python benchmarks/property_suite.py --merge a.json b.json [...] [--json out.json]
 
@@ -57,6 +57,11 @@ def main() -> None:
     ap.add_argument("--loops", default="auto", choices=["auto", "rolled", "unrolled"],
                     help="the bisections rolled or unrolled (auto: by platform; the GPU's unrolled program "
                          "compiles for minutes for the 7-DOF arm)")
+    ap.add_argument("--split-steps", type=int, default=3500,
+                    help="run each chunk this many steps, then resume its stragglers apart (0: one pass; "
+                         "the outputs are the same, see jaxscale.testing.cases.run)")
+    ap.add_argument("--straggler-batch", type=int, default=0,
+                    help="cases resumed at once past --split-steps (0: a sixteenth of the chunk)")
     ap.add_argument("--dynamics", default=None, choices=list(DYNAMICS),
                     help="js.load_robot's dynamics (default: its default)")
     ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
@@ -92,7 +97,8 @@ def main() -> None:
     for i, r in enumerate(a.robots):  # each robot's row is printed as soon as it is done
         res.append(run(r, a.cases // len(a.robots), sizes[i], a.seed + i, a.tol, max_seconds=a.max_seconds,
                        on_chunk=dump, curve=a.curve, first_chunk=a.first_chunk, loops=a.loops,
-                       dynamics=a.dynamics, plan_chunk=a.plan_chunk))
+                       dynamics=a.dynamics, plan_chunk=a.plan_chunk, split_steps=a.split_steps,
+                       straggler_batch=a.straggler_batch))
         print(header, row(res[-1]), sep="\n", flush=True)
     print(header, *map(row, res), sep="\n")
 

@@ -6,7 +6,8 @@ split over calls (a device lent for minutes at a time): ``--first-chunk K`` skip
 K chunks of the seed's draws (they are drawn and dropped, so case numbers and inputs
 are those of one long run), and ``--merge`` adds up the JSONs of disjoint chunk ranges of one
 seed into the figures of their union (counts, worst excesses, the median traversal time from
-the merged histogram of traversal periods).
+the merged histogram of traversal periods). Within a call, ``--split-steps`` runs each chunk
+in two passes, its few long cases resumed apart (:func:`run`).
 
 The JSON (``{"manifest": …, "data": [one record per robot]}``, :mod:`jaxscale.testing.results`)
 keeps, per robot, the counts, the number of failing cases, the inputs of up to 200
@@ -160,11 +161,20 @@ def make_case(robot: js.Robot, c: dict, curve: int = CURVE,
     return sc, law, c["u0"]
 
 
-def run_chunk(robot, c, n_steps, curve: int = CURVE, plan_chunk: int = 0):
+def run_chunk(robot, c, n_steps, curve: int = CURVE, plan_chunk: int = 0, *,
+              stop: int | None = None, carry=None, keep: bool = False):
     """One case, its checks accumulated step by step (memory independent of the horizon).
 
     A ``lax.while_loop`` that stops at the first sample at the path end (or after
     ``n_steps``); under ``vmap`` a chunk runs until its last case is done.
+
+    A case may be run in two passes (see :func:`run`): ``stop`` ends the loop after that many
+    steps (the case is then reported unfinished unless it is done), ``keep=True`` returns
+    ``(output, the loop's carry)``, and ``carry`` (such a carry) resumes the loop where it
+    stopped. The carry holds the whole state of the loop (the scaler's state without its
+    plan, the last positions, the accumulated checks), and the plan is rebuilt from the
+    case, so a case run in two passes gives the output of one pass, to rounding (each
+    compiled program rounds in its own last bits).
     """
     sc, law, u0 = make_case(robot, c, curve, plan_chunk)
     lim = sc.estimator.limits
@@ -205,19 +215,23 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE, plan_chunk: int = 0):
                  "rd": jnp.where(bd, rd, probe["rd"]), "rate": rate, "pending": bd, "prev": x}
         return k + 1, nxt, (q, q0, q1), acc, probe, s.done
 
-    x0 = jnp.zeros((3, n), u0.dtype)
-    carry = (jnp.asarray(0), state, (zero_q, zero_q, zero_q),
-             {"fd": jnp.zeros(3, u0.dtype), "nan": jnp.asarray(False), "empty": jnp.asarray(False)},
-             {"rt": neg, "tau": x0, "rd": neg, "rate": jnp.zeros((3, 3, n), u0.dtype),
-              "pending": jnp.asarray(False), "prev": x0},
-             jnp.asarray(False))
-    k, st, _, acc, probe, done = lax.while_loop(lambda cr: (cr[0] < n_steps) & ~cr[5], body, carry)
+    if carry is None:
+        x0 = jnp.zeros((3, n), u0.dtype)
+        carry = (jnp.asarray(0), state, (zero_q, zero_q, zero_q),
+                 {"fd": jnp.zeros(3, u0.dtype), "nan": jnp.asarray(False), "empty": jnp.asarray(False)},
+                 {"rt": neg, "tau": x0, "rd": neg, "rate": jnp.zeros((3, 3, n), u0.dtype),
+                  "pending": jnp.asarray(False), "prev": x0},
+                 jnp.asarray(False))
+    last = n_steps if stop is None else min(stop, n_steps)
+    carry = lax.while_loop(lambda cr: (cr[0] < last) & ~cr[5], body, carry)
+    k, st, _, acc, probe, done = carry
     # the τ̇ probe's last neighbour when its sample is the last one: repeat it (one-sided)
     rate = jnp.where(probe["pending"], probe["rate"].at[2].set(probe["prev"]), probe["rate"])
-    return {"qd": acc["fd"][0], "qdd": acc["fd"][1], "qddd": acc["fd"][2], "nan": acc["nan"],
-            "unfinished": ~done, "empty": acc["empty"],
-            "T": jnp.where(done, st.t - sc.dt, jnp.inf),  # t of the first sample at the end
-            "probe": jnp.concatenate([probe["tau"][:, None], jnp.moveaxis(rate, 0, 1)], axis=1)}  # (3, 4, n)
+    out = {"qd": acc["fd"][0], "qdd": acc["fd"][1], "qddd": acc["fd"][2], "nan": acc["nan"],
+           "unfinished": ~done, "empty": acc["empty"],
+           "T": jnp.where(done, st.t - sc.dt, jnp.inf),  # t of the first sample at the end
+           "probe": jnp.concatenate([probe["tau"][:, None], jnp.moveaxis(rate, 0, 1)], axis=1)}  # (3, 4, n)
+    return (out, carry) if keep else out
 
 
 def range_excess(x, lo, hi) -> float:
@@ -279,21 +293,40 @@ def chunks(name: str, chunk: int, seed: int, first_chunk: int = 0):
 
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE, first_chunk: int = 0,
-        loops: str = "auto", dynamics: str | None = None, plan_chunk: int = 0) -> dict:
+        loops: str = "auto", dynamics: str | None = None, plan_chunk: int = 0,
+        split_steps: int = 0, straggler_batch: int = 0) -> dict:
     """Run ``n_cases`` cases in chunks, from chunk ``first_chunk`` of the seed's draws on;
     ``on_chunk(result so far)`` after each chunk. ``loops``: the bisections traced rolled or
     unrolled (``auto``: by platform, jaxscale/_util/loops.py); ``dynamics``: ``js.load_robot``'s
     (None: its default); ``plan_chunk``: ``js.Lookahead.plan_chunk`` (the plan's working
-    memory; its values are the same to rounding)."""
+    memory; its values are the same to rounding).
+
+    ``split_steps`` > 0 runs each chunk in two passes: the whole chunk for that many steps,
+    then its stragglers (the cases still moving) resumed from their carry
+    (:func:`run_chunk`) in batches of ``straggler_batch`` (0: a sixteenth of the chunk, at
+    least 1) up to the horizon. A vmapped loop runs until its slowest case is done and every
+    lane computes every step, so the few long cases no longer hold the whole chunk. Each
+    case's output is that of one pass (the carry is the whole loop state), to rounding;
+    only the time changes."""
     if loops not in ("auto", "rolled", "unrolled"):
         raise ValueError(f"loops: 'auto', 'rolled' or 'unrolled', got {loops!r}")
+    if split_steps < 0:
+        raise ValueError(f"split_steps: expected >= 0, got {split_steps}")
+    if straggler_batch < 0:
+        raise ValueError(f"straggler_batch: expected >= 0, got {straggler_batch}")
+    split = 0 < split_steps < STEPS[name]
+    b2 = straggler_batch or max(chunk // 16, 1)
     robot = js.load_robot(name) if dynamics is None else js.load_robot(name, dynamics=dynamics)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
     cases = chunks(name, chunk, seed, first_chunk)
     first = first_chunk * chunk  # the number of this call's first case
-    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, STEPS[name], curve, plan_chunk)))
+    n_steps = STEPS[name]
+    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, n_steps, curve, plan_chunk,
+                                              stop=split_steps if split else None, keep=True)))
+    resume = jax.jit(jax.vmap(lambda c, cr: run_chunk(robot, c, n_steps, curve, plan_chunk, carry=cr)))
+    stragglers = 0
     counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in KEYS}
     worst_case: dict[str, dict] = {}  # the case of each worst excess, kept beyond MAX_RECORDS
@@ -313,8 +346,19 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     while done < n_cases and time.perf_counter() - t0 < max_seconds:
         b = min(chunk, n_cases - done)
         c = next(cases)  # always a full chunk: one compiled shape
-        with loop_style(None if loops == "auto" else loops):  # read when the first chunk is traced
-            out = jax.tree.map(np.asarray, fn(jax.tree.map(jnp.asarray, c)))
+        with loop_style(None if loops == "auto" else loops):  # read when each function is first traced
+            out, carry = fn(jax.tree.map(jnp.asarray, c))
+            out, carry = jax.tree.map(np.array, out), jax.tree.map(np.asarray, carry)  # out: written below
+            # the stragglers: stopped by split_steps, not by the horizon (their k < n_steps)
+            late = np.flatnonzero(out["unfinished"][:b] & (carry[0][:b] < n_steps)) if split else []
+            for j0 in range(0, len(late), b2):  # each batch full (the last padded with repeats)
+                idx = late[j0:j0 + b2]
+                pick = np.resize(idx, b2)
+                sub = jax.tree.map(lambda x, p=pick: jnp.asarray(x[p]), (c, carry))
+                o2 = jax.tree.map(np.asarray, resume(*sub))
+                for k_, v in o2.items():
+                    out[k_][idx] = v[:len(idx)]
+            stragglers += len(late)
         for i in range(b):
             vals, flags = recheck(out, c, i, m, d, coulomb, eps, tol)
             for k in KEYS:
@@ -335,9 +379,12 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
             periods[p] = periods.get(p, 0) + 1
         done += b
         rate_ = done / (time.perf_counter() - t0)
-        log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included)")
+        log(f"  {name}: {done}/{n_cases} cases ({rate_:.1f} cases/s, compile included"
+            + (f"; {stragglers} resumed past {split_steps} steps)" if split else ")"))
         res = {"robot": name, "cases": done, "first_case": first, "steps": STEPS[name], "seed": seed, "tol": tol,
                "curve": curve, "plan_chunk": plan_chunk, "loops": loops,
+               "split_steps": split_steps if split else 0, "straggler_batch": b2 if split else 0,
+               "stragglers": stragglers,
                "dynamics": dynamics or "default", "periods": dict(sorted(periods.items())),
                "failed": failed, "violated": violated, "counts": dict(counts), "worst": dict(worst),
                "traversal_time_median": median_time(periods, counts["unfinished"]),

@@ -68,6 +68,34 @@ def test_a_run_split_over_calls_draws_the_same_cases():
         ps.chunks("rp", 3, 7, first_chunk=-1)
 
 
+def test_a_chunk_run_in_two_passes_gives_the_output_of_one(monkeypatch):
+    """``split_steps``: the stragglers resumed from their carry (in padded batches of
+    ``straggler_batch``) give, case for case, the figures of one uninterrupted pass; cases
+    the horizon stops are not resumed. A 2.6 s horizon, so that some cases end inside it
+    and some do not (the RP cases take 1.4–4 s).
+
+    To rounding: each compiled program rounds in its own last bits (fusion differs with
+    what it returns), and thousands of closed-loop steps carry that into the excesses
+    that are rounding themselves (~1e-8 of a range); 1e-6 is a thousandth of the suite's
+    tolerance. The traversal time and the flags must agree exactly."""
+    monkeypatch.setitem(ps.STEPS, "rp", 2600)
+    quiet = lambda *_: None  # noqa: E731
+    one = ps.run("rp", 3, 3, 11, TOL, log=quiet)
+    two = ps.run("rp", 3, 3, 11, TOL, log=quiet, split_steps=1000, straggler_batch=2)
+    assert two["stragglers"] == 3 and two["split_steps"] == 1000  # every case still moving at 1 s
+    assert one["stragglers"] == 0 and one["split_steps"] == 0
+    for a, b in zip(one["per_case"], two["per_case"], strict=True):
+        assert (a["case"], a["T"], a["flags"]) == (b["case"], b["T"], b["flags"])
+        for k in ps.KEYS:
+            assert abs(a[k] - b[k]) <= 1e-6, (a, b)
+    assert two["counts"] == one["counts"] and two["periods"] == one["periods"]
+    times = [r["T"] for r in one["per_case"]]
+    print("traversal times", times)
+    assert np.isinf(times).any() and np.isfinite(times).any()  # both kinds of end are exercised
+    with pytest.raises(ValueError, match="split_steps"):
+        ps.run("rp", 3, 3, 11, TOL, split_steps=-1)
+
+
 def _part(first, cases, periods, unfinished, worst_taud, failures):
     counts = {k: 0 for k in (*ps.KEYS, "nan", "unfinished", "empty")}
     counts["unfinished"], counts["taud"] = unfinished, int(worst_taud > TOL)
