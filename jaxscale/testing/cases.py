@@ -222,7 +222,7 @@ def run_chunk(robot, c, n_steps, curve: int = CURVE, plan_chunk: int = 0, *,
                  {"rt": neg, "tau": x0, "rd": neg, "rate": jnp.zeros((3, 3, n), u0.dtype),
                   "pending": jnp.asarray(False), "prev": x0},
                  jnp.asarray(False))
-    last = n_steps if stop is None else min(stop, n_steps)
+    last = n_steps if stop is None else jnp.minimum(stop, n_steps)  # stop may be traced
     carry = lax.while_loop(lambda cr: (cr[0] < last) & ~cr[5], body, carry)
     k, st, _, acc, probe, done = carry
     # the τ̇ probe's last neighbour when its sample is the last one: repeat it (one-sided)
@@ -291,6 +291,18 @@ def chunks(name: str, chunk: int, seed: int, first_chunk: int = 0):
     return gen()
 
 
+@functools.cache
+def _programs(name: str, dynamics: str | None, n_steps: int, curve: int, plan_chunk: int, loops: str):
+    """A chunk's two jitted programs, (first pass up to a traced step count, resume from a
+    carry), kept so that runs of one configuration compile them once (``loops`` is read at
+    their first trace)."""
+    robot = js.load_robot(name) if dynamics is None else js.load_robot(name, dynamics=dynamics)
+    fn = jax.jit(jax.vmap(lambda c, stop: run_chunk(robot, c, n_steps, curve, plan_chunk, stop=stop, keep=True),
+                          in_axes=(0, None)))
+    resume = jax.jit(jax.vmap(lambda c, cr: run_chunk(robot, c, n_steps, curve, plan_chunk, carry=cr)))
+    return fn, resume
+
+
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         max_seconds: float = float("inf"), on_chunk=None, curve: int = CURVE, first_chunk: int = 0,
         loops: str = "auto", dynamics: str | None = None, plan_chunk: int = 0,
@@ -323,9 +335,8 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
     cases = chunks(name, chunk, seed, first_chunk)
     first = first_chunk * chunk  # the number of this call's first case
     n_steps = STEPS[name]
-    fn = jax.jit(jax.vmap(lambda c: run_chunk(robot, c, n_steps, curve, plan_chunk,
-                                              stop=split_steps if split else None, keep=True)))
-    resume = jax.jit(jax.vmap(lambda c, cr: run_chunk(robot, c, n_steps, curve, plan_chunk, carry=cr)))
+    fn, resume = _programs(name, dynamics, n_steps, curve, plan_chunk, loops)
+    stop = jnp.asarray(split_steps if split else n_steps)
     stragglers = 0
     counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
     worst = {k: 0.0 for k in KEYS}
@@ -347,7 +358,7 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         b = min(chunk, n_cases - done)
         c = next(cases)  # always a full chunk: one compiled shape
         with loop_style(None if loops == "auto" else loops):  # read when each function is first traced
-            out, carry = fn(jax.tree.map(jnp.asarray, c))
+            out, carry = fn(jax.tree.map(jnp.asarray, c), stop)
             out, carry = jax.tree.map(np.array, out), jax.tree.map(np.asarray, carry)  # out: written below
             # the stragglers: stopped by split_steps, not by the horizon (their k < n_steps)
             late = np.flatnonzero(out["unfinished"][:b] & (carry[0][:b] < n_steps)) if split else []
