@@ -293,14 +293,14 @@ def chunks(name: str, chunk: int, seed: int, first_chunk: int = 0):
 
 @functools.cache
 def _programs(name: str, dynamics: str | None, n_steps: int, curve: int, plan_chunk: int, loops: str):
-    """A chunk's two jitted programs, (first pass up to a traced step count, resume from a
-    carry), kept so that runs of one configuration compile them once (``loops`` is read at
-    their first trace)."""
+    """The robot and a chunk's two jitted programs (first pass up to a traced step count,
+    resume from a carry), kept so that runs of one configuration compile them once
+    (``loops`` is read at their first trace)."""
     robot = js.load_robot(name) if dynamics is None else js.load_robot(name, dynamics=dynamics)
     fn = jax.jit(jax.vmap(lambda c, stop: run_chunk(robot, c, n_steps, curve, plan_chunk, stop=stop, keep=True),
                           in_axes=(0, None)))
     resume = jax.jit(jax.vmap(lambda c, cr: run_chunk(robot, c, n_steps, curve, plan_chunk, carry=cr)))
-    return fn, resume
+    return robot, fn, resume
 
 
 def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
@@ -326,16 +326,15 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         raise ValueError(f"split_steps: expected >= 0, got {split_steps}")
     if straggler_batch < 0:
         raise ValueError(f"straggler_batch: expected >= 0, got {straggler_batch}")
-    split = 0 < split_steps < STEPS[name]
+    n_steps = STEPS[name]
+    split = 0 < split_steps < n_steps  # at or past the horizon: one pass
     b2 = straggler_batch or max(chunk // 16, 1)
-    robot = js.load_robot(name) if dynamics is None else js.load_robot(name, dynamics=dynamics)
+    robot, fn, resume = _programs(name, dynamics, n_steps, curve, plan_chunk, loops)
     m = js.mj_model(name)
     d = mujoco.MjData(m)
     coulomb, eps = np.asarray(robot.coulomb), float(robot.eps)
     cases = chunks(name, chunk, seed, first_chunk)
     first = first_chunk * chunk  # the number of this call's first case
-    n_steps = STEPS[name]
-    fn, resume = _programs(name, dynamics, n_steps, curve, plan_chunk, loops)
     stop = jnp.asarray(split_steps if split else n_steps)
     stragglers = 0
     counts = {k: 0 for k in (*KEYS, "nan", "unfinished", "empty")}
@@ -359,9 +358,11 @@ def run(name: str, n_cases: int, chunk: int, seed: int, tol: float, log=print,
         c = next(cases)  # always a full chunk: one compiled shape
         with loop_style(None if loops == "auto" else loops):  # read when each function is first traced
             out, carry = fn(jax.tree.map(jnp.asarray, c), stop)
-            out, carry = jax.tree.map(np.array, out), jax.tree.map(np.asarray, carry)  # out: written below
-            # the stragglers: stopped by split_steps, not by the horizon (their k < n_steps)
-            late = np.flatnonzero(out["unfinished"][:b] & (carry[0][:b] < n_steps)) if split else []
+            out = jax.tree.map(np.array, out)  # writable: the stragglers' figures go in below
+            late = []
+            if split:  # the stragglers: stopped by split_steps, not by the horizon (their k < n_steps)
+                carry = jax.tree.map(np.asarray, carry)
+                late = np.flatnonzero(out["unfinished"][:b] & (carry[0][:b] < n_steps))
             for j0 in range(0, len(late), b2):  # each batch full (the last padded with repeats)
                 idx = late[j0:j0 + b2]
                 pick = np.resize(idx, b2)
