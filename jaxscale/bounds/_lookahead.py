@@ -330,6 +330,21 @@ def cap_search(scaler: Config, s: _State, b, ramp: Ramp, pv: Preview):
     return v, s_lo, acc
 
 
+def reach_times(s: _State, ramp: Ramp, u_pts):
+    """The time before u reaches each preview point ``u_pts`` from u_{k+1}, counted at the
+    ramp's peak speed (u̇ where ü ≤ 0), each point taking that of the point before it
+    (never negative): what :func:`anticipation` widens the intervals there by.
+
+    Invariant: at most the time the ramp ü → 0 and then the peak speed take to get there
+    (the fastest the motion is before braking can begin), and along them it falls no
+    faster than time passes, so a cap it sets falls no faster than the ramp jerk lowers ü.
+    Counted at the current speed u̇ instead, a point comes nearer at u̇ while the time is
+    measured in 1/u̇ as u̇ grows: the cap then falls faster than the ramp can follow.
+    """
+    reach = (u_pts - s.u_next) / jnp.maximum(ramp.v_peak, 1e-3)
+    return jnp.maximum(jnp.concatenate([reach[:1], reach[:-1]]), 0.0)
+
+
 def anticipation(scaler: Config, pt: Point, s: _State, report: BoundsReport, ramp: Ramp, pv: Preview,
                  s_lo, acc) -> BoundsReport:
     """Phase 5: S± anticipated along the path, only towards ü = 0 (binding kind FEASIBILITY).
@@ -338,20 +353,19 @@ def anticipation(scaler: Config, pt: Point, s: _State, report: BoundsReport, ram
     there bound ü now (cf. the jerk authority, which anticipates in u̇ only). And at every
     preview point (at the speed braking passes it with) and every point inside the ramp (at
     the peak speed), the acceleration interval widened by what the ramp jerk can change ü
-    by before u gets there bounds ü now. A point's interval may hold from just past the
+    by before u gets there bounds ü now, that time counted at the peak speed (the fastest
+    the motion is before braking can begin). A point's interval may hold from just past the
     point before it on (a spline knot between them: the jerk-margin rows jump with f'''),
     so it is widened over the time to reach the point before it, and that time is never
     negative (point 0, at u + s₀, lies behind u_{k+1} when s₀ = 0). Also sets the report's
     watch point: where the ramp's S⁺ (its points and the last watch point) is tightest now.
     """
-    b, ddu, du, u_next, safety = report.bounds, s.ddu, s.du, s.u_next, scaler.estimator.lookahead.safety
+    b, ddu, u_next, safety = report.bounds, s.ddu, s.u_next, scaler.estimator.lookahead.safety
     s_hi_i, s_empty, s_jlo, s_jhi = acc
     s_hi = jnp.maximum(pv.peak_hi[0], 0.0)
     use = (ddu > 0) & (s_hi < b.ddu_max) & (scaler.estimator.jerk_margin >= 0)
     s_hi, j_hi = jnp.where(use, s_hi, b.ddu_max), jnp.where(use, pv.peak_joint[0], -1)
-    reach = (pv.u - u_next) / jnp.maximum(du, 1e-3)  # time to reach each point at the current speed
-    reach = jnp.maximum(jnp.concatenate([reach[:1], reach[:-1]]), 0.0)
-    slack = safety * reach
+    slack = safety * reach_times(s, ramp, pv.u)
     ok = ~s_empty & (scaler.estimator.jerk_margin >= 0)
     cap_lo = jnp.where(ok, s_lo - slack * report.ramp_jerk.hi, -jnp.inf)
     # S⁺ also at the points inside the ramp, reached no sooner than at the peak speed

@@ -58,7 +58,8 @@ def phases():
         v, s_lo, acc = _lookahead.cap_search(sc, s, report.bounds, ramp, pv)
         rep2 = _lookahead.anticipation(sc, pt, s, rep1, ramp, pv, s_lo, acc)
         return dict(report=report, ramp=ramp, rep1=rep1, pv_u=pv.u, pv_w=pv.w, pv_delta=pv.delta, v=v,
-                    rep2=rep2, wb=wb, curve=pt.plan.curve)
+                    rep2=rep2, wb=wb, curve=pt.plan.curve, u_next=s.u_next,
+                    reach=_lookahead.reach_times(s, ramp, pv.u))
 
     return sc, _states(), run(*_states())
 
@@ -157,6 +158,51 @@ def test_anticipation_moves_s_only_towards_zero(phases):
     moved = (hi1 != hi0)
     assert np.all(kind[moved, fields.index("ddu_max")] == int(js.Kind.FEASIBILITY))
     assert changed.shape == (N_STATES,)
+
+
+def _time_to_reach(x, u, v0, a, t0):
+    """When the motion from (u, u̇ = v0, ü = a ≥ 0) reaches x ≥ u: ü ramped to 0 over t0 by a
+    constant jerk, then the peak speed held (the continuation anticipation plans with), by
+    bisection on its position."""
+    J = a / t0 if t0 > 0 else 0.0
+    v_pk = v0 + a * t0 - 0.5 * J * t0 * t0
+
+    def pos(t):
+        tr = min(t, t0)
+        return u + v0 * tr + a * tr * tr / 2 - J * tr**3 / 6 + v_pk * max(t - t0, 0.0)
+
+    lo, hi = 0.0, 1.0
+    while pos(hi) < x:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if pos(mid) < x else (lo, mid)
+    return hi
+
+
+def test_anticipation_counts_no_more_time_than_the_ramp_takes_to_reach_a_point(phases):
+    """The time anticipation widens a point's interval by (``reach_times``) is at most the
+    time the motion takes to get from u_{k+1} to the point before it while ü > 0 is ramped
+    to 0 and the peak speed held. Counted at the current speed u̇ (as before), it was longer
+    wherever ü > 0: the point's cap on ü then fell faster along the ramp than the ramp jerk
+    could lower ü (here the old count exceeds the ramp's time in the states with ü > 0)."""
+    sc, (u, du, ddu), out = phases
+    r, reach, pu, u_next = out["ramp"], np.asarray(out["reach"]), np.asarray(out["pv_u"]), np.asarray(out["u_next"])
+    checked = longer = 0
+    for k in range(N_STATES):
+        v0, a, t0 = max(float(du[k]), 0.0), max(float(ddu[k]), 0.0), float(r.t[k])
+        if v0 + 0.5 * a * t0 < 1e-3:  # the floor of the speed (a point reached at once)
+            continue
+        start = _time_to_reach(u_next[k], float(u[k]), v0, a, t0)
+        t_pt = np.array([_time_to_reach(x, float(u[k]), v0, a, t0) for x in pu[k]]) - start
+        t_prev = np.maximum(np.concatenate([t_pt[:1], t_pt[:-1]]), 0.0)
+        assert np.all(reach[k] <= t_prev * (1 + 1e-9) + 1e-12), k
+        old = np.maximum((pu[k] - u_next[k]) / max(float(du[k]), 1e-3), 0.0)
+        old = np.concatenate([old[:1], old[:-1]])
+        longer += int(a > 0 and np.any(old > t_prev * 1.01))
+        checked += 1
+    assert checked >= N_STATES // 2
+    assert longer >= 3
 
 
 def test_braking_distance_of_the_bound_on_a_single_far_target():
