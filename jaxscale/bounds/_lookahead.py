@@ -341,7 +341,8 @@ def reach_times(s: _State, ramp: Ramp, u_pts):
     Counted at the current speed u̇ instead, a point comes nearer at u̇ while the time is
     measured in 1/u̇ as u̇ grows: the cap then falls faster than the ramp can follow.
     """
-    reach = (u_pts - s.u_next) / jnp.maximum(ramp.v_peak, 1e-3)
+    # the speed is geometry, as u̇ is (cut from the gradient, see lookahead)
+    reach = (u_pts - s.u_next) / jnp.maximum(lax.stop_gradient(ramp.v_peak), 1e-3)
     return jnp.maximum(jnp.concatenate([reach[:1], reach[:-1]]), 0.0)
 
 
