@@ -338,8 +338,6 @@ def reach_times(s: _State, ramp: Ramp, u_pts):
     Invariant: at most the time the ramp ü → 0 and then the peak speed take to get there
     (the fastest the motion is before braking can begin), and along them it falls no
     faster than time passes, so a cap it sets falls no faster than the ramp jerk lowers ü.
-    Counted at the current speed u̇ instead, a point comes nearer at u̇ while the time is
-    measured in 1/u̇ as u̇ grows: the cap then falls faster than the ramp can follow.
     """
     # the speed is geometry, as u̇ is (cut from the gradient, see lookahead)
     reach = (u_pts - s.u_next) / jnp.maximum(lax.stop_gradient(ramp.v_peak), 1e-3)
