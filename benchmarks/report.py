@@ -193,10 +193,14 @@ def section_kernels(res: dict) -> list[str]:
         "executes. Each stage compiled alone from the same state (`benchmarks/step_kernels.py`): "
         "top-level kernels (a loop counts once) and kernels executed (loop bodies times their known trip "
         "counts; a loop that can exit early counted once). Stages compiled apart cannot fuse across "
-        "their boundaries, so their sum exceeds the step's count.",
-        ["robot", "stage", "top-level kernels", "kernels executed"],
-        lambda d: [[x["robot"], x["stage"].replace("  ", "· "), str(x["top_level"]), str(x["executed"])]
-                   for x in d["rows"]])
+        "their boundaries, so their sum exceeds the step's count. Element operations: what the compiled "
+        "stage computes, each instruction's result elements (broadcasts and reshapes aside; a reduction's: "
+        "its operand's), loops times "
+        "their known trip counts, an estimate of its arithmetic. The plan's rows are per curve sample: "
+        "`build_plan` evaluates (n − 1)·refine + 1 of them once per path (4089 for the 512-point plan).",
+        ["robot", "stage", "top-level kernels", "kernels executed", "element operations"],
+        lambda d: [[x["robot"], x["stage"].replace("  ", "· "), str(x["top_level"]), str(x["executed"]),
+                    f"{x['work']:.3g}" if "work" in x else "—"] for x in d["rows"]])
 
 
 def section_ablation(res: dict) -> list[str]:

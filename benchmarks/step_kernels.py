@@ -11,6 +11,13 @@ counted: ``top-level`` are the entry computation's kernels (a loop counts once, 
 where XLA knows it (``known_trip_count``) and counts a loop of unknown trip count (an early
 exit) once per body. The stages are compiled apart, so XLA cannot fuse across them: their
 sum exceeds the whole step's count. All five limits, model-based torque rows, float64.
+
+``work``: the element operations the compiled stage executes (:func:`work`), an estimate of
+its arithmetic that kernel counts do not show: each instruction's output elements (a
+reduction's: its operand's), fusions opened, loop bodies times their known trip counts as
+above. Two more rows give the plan's cost per curve sample (``build_plan`` evaluates
+(n − 1)·refine + 1 of them once per path): the sample (path derivatives, speed terms,
+velocity bound) and its velocity bound alone (velocity rows, feasibility search).
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from dynamics import SKIP, opcode  # noqa: E402  (benchmarks/dynamics.py, count_
 from step_latency import problem  # noqa: E402
 
 import jaxscale as js  # noqa: E402
-from jaxscale.bounds import _authority, _feasibility, _lookahead, _point  # noqa: E402
+from jaxscale.bounds import _authority, _feasibility, _lookahead, _point, _sources  # noqa: E402
 from jaxscale.bounds._estimator import rows as rows_stage  # noqa: E402
 from jaxscale.filter import filter_init, filter_step  # noqa: E402
 
@@ -58,9 +65,12 @@ def kernels(hlo: str) -> tuple[int, int]:
 
     def executed(c: str) -> int:
         if c not in memo:
-            n = 0
+            n, size = 0, {}
             for line in comps.get(c, []):
                 op = opcode(line)
+                name, m = _NAME.match(line), _RESULT.search(line)
+                if name and m:
+                    size[name.group(1)] = _elements(m.group(2))
                 if op is None or op in SKIP:
                     continue
                 if op == "while":
@@ -83,9 +93,63 @@ def kernels(hlo: str) -> tuple[int, int]:
     return top, executed(entry)
 
 
-def compiled_kernels(fn, *args) -> tuple[int, int]:
-    """Kernels of ``fn`` compiled with the float leaves of ``args`` as its inputs (the rest,
-    e.g. static flags of a record, closed over)."""
+# an instruction's result type, the first token after "name = " (a tuple's type has parentheses)
+_RESULT = re.compile(r"= (pred|[a-z]+\d+)\[([\d,]*)\]")
+_NAME = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = ")
+_FIRST_OPERAND = re.compile(r"reduce(?:-window)?\(%?([\w.\-]+)")
+_FREE = ("broadcast", "reshape")  # shapes only: no operation per element inside a fusion
+
+
+def _elements(dims: str) -> int:
+    n = 1
+    for x in dims.split(","):
+        n *= int(x) if x else 1
+    return n
+
+
+def work(hlo: str) -> int:
+    """Element operations an optimised HLO module executes: per instruction (parameters,
+    constants, tuples, bitcasts, broadcasts and reshapes aside) its result's elements, a
+    reduction's its operand's;
+    fusions and calls counted by their instructions, a conditional by its largest branch, a
+    loop by its body and condition times its known trip count (once where XLA knows none)."""
+    comps, entry = _computations(hlo)
+    memo: dict[str, int] = {}
+
+    def ops(c: str) -> int:
+        if c not in memo:
+            n, size = 0, {}
+            for line in comps.get(c, []):
+                op = opcode(line)
+                name, m = _NAME.match(line), _RESULT.search(line)
+                if name and m:
+                    size[name.group(1)] = _elements(m.group(2))
+                if op is None or op in SKIP or op in _FREE:
+                    continue
+                if op == "while":
+                    trips = re.search(r'"known_trip_count":\{"n":"(\d+)"', line)
+                    body = re.search(r"body=%?([\w.\-]+)", line).group(1)
+                    cond = re.search(r"condition=%?([\w.\-]+)", line).group(1)
+                    n += (int(trips.group(1)) if trips else 1) * (ops(body) + ops(cond))
+                elif op in ("fusion", "call"):
+                    n += ops(re.search(r"(?:calls|to_apply)=%?([\w.\-]+)", line).group(1))
+                elif op == "conditional":
+                    branches = re.search(r"branch_computations=\{([^}]*)\}", line)
+                    names = [b.strip().lstrip("%") for b in branches.group(1).split(",")] if branches else []
+                    n += max((ops(b) for b in names), default=0)
+                elif op in ("reduce", "reduce-window") and (r := _FIRST_OPERAND.search(line)):
+                    n += size.get(r.group(1), 1)
+                else:
+                    n += _elements(m.group(2)) if m else 1
+            memo[c] = n
+        return memo[c]
+
+    return ops(entry)
+
+
+def compiled_kernels(fn, *args) -> tuple[int, int, int]:
+    """(top-level kernels, kernels executed, :func:`work`) of ``fn`` compiled with the float
+    leaves of ``args`` as its inputs (the rest, e.g. static flags of a record, closed over)."""
     leaves, tree = jax.tree.flatten(args)
     dyn = [isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jnp.floating) for x in leaves]
 
@@ -93,10 +157,11 @@ def compiled_kernels(fn, *args) -> tuple[int, int]:
         it = iter(d)
         return fn(*jax.tree.unflatten(tree, [next(it) if k else x for x, k in zip(leaves, dyn, strict=True)]))
 
-    return kernels(jax.jit(g).lower(*[x for x, k in zip(leaves, dyn, strict=True) if k]).compile().as_text())
+    hlo = jax.jit(g).lower(*[x for x, k in zip(leaves, dyn, strict=True) if k]).compile().as_text()
+    return (*kernels(hlo), work(hlo))
 
 
-def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, int]]]:
+def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, int, int]]]:
     sc = problem(name, lookahead, curve=curve if lookahead else 0)
     u, du, ddu, watch = jnp.asarray(0.3), jnp.asarray(0.5), jnp.asarray(0.2), jnp.asarray(jnp.inf)
     state = js.scaler_init(sc)
@@ -125,6 +190,17 @@ def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, 
         v, s_lo, acc = _lookahead.cap_search(sc, s, rep4.bounds, ramp, pv)
         out.append(("  anticipation", compiled_kernels(
             lambda pv: _lookahead.anticipation(sc, pt, s, rep4, ramp, pv, s_lo, acc), pv)))
+    if curve and lookahead:
+        def sample(u):
+            d = js.path_derivatives(sc.path, u)
+            return _feasibility.velocity_bound(sc, d, jnp.zeros_like(u), _sources.speed_terms_of(sc, d))
+
+        out.append(("plan, one curve sample (path derivatives, speed terms, velocity bound)",
+                    compiled_kernels(sample, u)))
+        d = js.path_derivatives(sc.path, u)
+        out.append(("  its velocity bound (velocity rows, feasibility search)", compiled_kernels(
+            lambda d, st: _feasibility.velocity_bound(sc, d, jnp.zeros_like(u), st), d,
+            _sources.speed_terms_of(sc, d))))
     est = js.estimate_bounds(sc, u, du, ddu, None, state.lookahead._replace(watch=watch))
     fs = filter_init(u, du, ddu)
     out.append(("filter", compiled_kernels(lambda fs, r, b: filter_step(fs, r, b, sc.dt), fs, ref, est.report.bounds)))
@@ -140,12 +216,12 @@ def main() -> None:
     a = ap.parse_args()
     rows = []
     print(f"jax {jax.__version__}, look-ahead {a.lookahead}, curve {a.curve}")
-    print("| robot | stage | top-level kernels | kernels executed |")
-    print("|---|---|---|---|")
+    print("| robot | stage | top-level kernels | kernels executed | element operations |")
+    print("|---|---|---|---|---|")
     for name in a.robots:
-        for stage, (top, ex) in stages(name, a.lookahead, a.curve):
-            print(f"| {name} | {stage} | {top} | {ex} |", flush=True)
-            rows.append({"robot": name, "stage": stage, "top_level": top, "executed": ex})
+        for stage, (top, ex, ops) in stages(name, a.lookahead, a.curve):
+            print(f"| {name} | {stage} | {top} | {ex} | {ops} |", flush=True)
+            rows.append({"robot": name, "stage": stage, "top_level": top, "executed": ex, "work": ops})
     if a.json:
         from jaxscale.testing.results import write_result
 
