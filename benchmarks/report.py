@@ -189,8 +189,9 @@ def per_file(res: dict, prefix: str, heading: str, intro: str, head: list[str], 
 def section_kernels(res: dict) -> list[str]:
     return per_file(
         res, "step_kernels", "## Where the step's kernels are {#kernels}",
-        "On XLA:CPU an unbatched step is a sequence of kernels, so its latency follows how many it "
-        "executes. Each stage compiled alone from the same state (`benchmarks/step_kernels.py`): "
+        "On XLA:CPU an unbatched step is a sequence of kernels. How many it executes does not set its "
+        "latency alone: the step in one kernel (`compile_step-loop` in the latency table) is no faster. "
+        "Each stage compiled alone from the same state (`benchmarks/step_kernels.py`): "
         "top-level kernels (a loop counts once) and kernels executed (loop bodies times their known trip "
         "counts; a loop that can exit early counted once). Stages compiled apart cannot fuse across "
         "their boundaries, so their sum exceeds the step's count. Element operations: what the compiled "
