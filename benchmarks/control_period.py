@@ -1,7 +1,7 @@
 """Minimum-time use at longer control periods: what a coarser T buys in throughput, and what
 it costs in traversal time and in limit violations between the samples.
 
-    python benchmarks/control_period.py [--periods-ms 1 2 5 10 20 50] [--batch 100] [--repeats 3]
+    python benchmarks/control_period.py [--periods-ms 1 2 5 10 20 50] [--batch 100] [--repeats 3] [--json F]
 
 The RP problem of ``toppra_compare.py`` (its ellipse, all five limits, look-ahead 16, the
 512-point velocity curve, u_d = u_end from t = 0), with the scaler's period T set to each
@@ -21,12 +21,14 @@ inside the timed program, compiled ahead of time) on ``--batch`` jittered ellips
 ceil(1.3 × T_TOPP-RA / T) periods a path; TOPP-RA's paths/s (q̇ + q̈, N = 100 grid, one path
 after another) in the same run, for the ratio of the CPU throughput target. Also timed alone: the
 batch's velocity curves (``curve_rate``), a cost per path that no choice of T removes.
+``--json``: the rows with a manifest (``benchmarks/report.py`` renders them).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 
 from jaxscale._util.env import set_default_xla_flags
@@ -103,6 +105,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--fine-ms", type=float, default=0.1, help="spacing of the re-check")
     ap.add_argument("--grid", type=int, default=100, help="TOPP-RA's grid")
+    ap.add_argument("--json", help="write the rows here, with a manifest")
     a = ap.parse_args()
     for name, x in (("--periods-ms", min(a.periods_ms, default=1.0)), ("--fine-ms", a.fine_ms)):
         if not x > 0:
@@ -115,12 +118,14 @@ def main() -> None:
     print(f"jax {jax.__version__}, device {jax.devices()[0].device_kind}; RP ellipse, all five limits; "
           f"TOPP-RA (q̇, q̈, τ; N = {a.grid}) T = {T_all:.4f} s; TOPP-RA q̇ + q̈: {topp_rate:.1f} paths/s "
           f"(median of {len(secs)}); re-check every {a.fine_ms} ms")
+    curve = float("nan")
     if a.batch:
-        rate = curve_rate(prob, a.batch, a.repeats)
-        print(f"velocity curves alone, batch {a.batch}: {rate:.1f} paths/s ({rate / topp_rate:.3f} × TOPP-RA's)")
+        curve = curve_rate(prob, a.batch, a.repeats)
+        print(f"velocity curves alone, batch {a.batch}: {curve:.1f} paths/s ({curve / topp_rate:.3f} × TOPP-RA's)")
     print("\n| T [ms] | periods a path | traversal [s] | / TOPP-RA's | violations between samples "
           "(q̇ q̈ q⃛ τ τ̇) | empty / bad | paths/s (batch) | compile [s] | / TOPP-RA's paths/s |")
     print("|---|---|---|---|---|---|---|---|---|")
+    rows = []
     for ms in a.periods_ms:
         # the period of the scalers make_scaler builds (jaxscale.testing.peers reads its own DT)
         peers.DT = tc.DT = ms * 1e-3
@@ -130,6 +135,14 @@ def main() -> None:
         v = " ".join(f"{viol[k]:.1e}" for k in KEYS)
         print(f"| {ms:g} | {n_steps} | {T:.4f} | {T / T_all:.3f} | {v} | {empty} / {bad} | {rate:.1f} ({a.batch}) | "
               f"{comp:.0f} | {rate / topp_rate:.3f} |", flush=True)
+        rows.append({"period_ms": ms, "periods": n_steps, "traversal_s": T, "toppra_T_s": T_all,
+                     "violations": {k: viol[k] for k in KEYS}, "empty": empty, "bad": bad,
+                     "batch": a.batch, "paths_per_s": rate, "compile_s": comp, "toppra_paths_per_s": topp_rate})
+    if a.json:
+        from jaxscale.testing.results import write_result
+        write_result(a.json, "benchmarks/control_period.py", sys.argv[1:],
+                     {"rows": rows, "curve_paths_per_s": curve, "toppra_paths_per_s": topp_rate, "toppra_T_s": T_all},
+                     extra={"batch": a.batch, "grid": a.grid, "fine_ms": a.fine_ms})
 
 
 if __name__ == "__main__":

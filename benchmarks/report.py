@@ -242,6 +242,35 @@ def section_throughput(res: dict) -> list[str]:
         with_manifest=True)
 
 
+def section_control_period(res: dict) -> list[str]:
+    files = [n for n in res if n.startswith("control_period")]
+    if not files:
+        return []
+    lines = ["## Minimum time at longer control periods {#control-period}", "",
+             "The RP problem of the TOPP-RA comparison (all five limits, look-ahead 16, the 512-point plan, "
+             "u_d = u_end from t = 0) with the scaler's period T set to each value "
+             "(`benchmarks/control_period.py`): its traversal time against TOPP-RA's (q̇, q̈, τ), the largest "
+             "excess over each limit *between* the samples, as a fraction of its range (the exact cubic u(t) of "
+             "each period, re-checked every 0.1 ms: what a controller faster than the scaler reads of the "
+             "set-point), "
+             "and paths/s of a batch (its plans built inside the timed program) against TOPP-RA's (q̇, q̈, "
+             "N = 100, one path after another) in the same run. The plans alone bound paths/s whatever T is."]
+    for name in files:
+        r = res[name]
+        d = r["data"]
+        rows = [[_f(x["period_ms"]), str(x["periods"]), _f(x["traversal_s"], 4),
+                 _f(x["traversal_s"] / x["toppra_T_s"], 4),
+                 " ".join(f"{x['violations'][k]:.1e}" for k in ("qd", "qdd", "qddd", "tau", "taud")),
+                 f"{x['empty']} / {x['bad']}", f"{_f(x['paths_per_s'])} ({x['batch']})", _f(x["compile_s"], 2),
+                 _f(x["paths_per_s"] / x["toppra_paths_per_s"], 3)] for x in d["rows"]]
+        lines += ["", f"TOPP-RA: T = {_f(d['toppra_T_s'], 4)} s, {_f(d['toppra_paths_per_s'])} paths/s; "
+                  f"the batch's plans alone: {_f(d['curve_paths_per_s'])} paths/s.", "",
+                  table(["T [ms]", "periods a path", "traversal [s]", "/ TOPP-RA's", "excess between samples "
+                         "(q̇ q̈ q⃛ τ τ̇)", "empty / bad", "paths/s (batch)", "compile [s]", "/ TOPP-RA's paths/s"],
+                        rows), "", provenance(name, r["manifest"])]
+    return lines
+
+
 def section_compile(res: dict) -> list[str]:
     return per_file(
         res, "compile_time", "## Compile time {#compile}",
@@ -512,7 +541,8 @@ def page(res: dict) -> str:
              "on the 2-core CPU VM other work can share the cores, so compare rows of one table (one run) "
              "rather than across tables. `benchmarks/README.md` lists every script.", ""]
     lines += targets(res) + [""]
-    for sec in (section_latency, section_kernels, section_ablation, section_toppra, section_throughput, section_compile,
+    for sec in (section_latency, section_kernels, section_ablation, section_toppra, section_control_period,
+                section_throughput, section_compile,
                 section_cli,
                 section_suite, section_friction, section_limits_online, section_faults, section_soak,
                 section_dynamics, section_comparisons):
