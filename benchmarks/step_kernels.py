@@ -58,41 +58,6 @@ def _computations(hlo: str) -> tuple[dict[str, list[str]], str]:
     return comps, entry
 
 
-def kernels(hlo: str) -> tuple[int, int]:
-    """(top-level kernels, kernels executed) of an optimised HLO module."""
-    comps, entry = _computations(hlo)
-    memo: dict[str, int] = {}
-
-    def executed(c: str) -> int:
-        if c not in memo:
-            n, size = 0, {}
-            for line in comps.get(c, []):
-                op = opcode(line)
-                name, m = _NAME.match(line), _RESULT.search(line)
-                if name and m:
-                    size[name.group(1)] = _elements(m.group(2))
-                if op is None or op in SKIP:
-                    continue
-                if op == "while":
-                    trips = re.search(r'"known_trip_count":\{"n":"(\d+)"', line)
-                    body = re.search(r"body=%?([\w.\-]+)", line).group(1)
-                    cond = re.search(r"condition=%?([\w.\-]+)", line).group(1)
-                    n += (int(trips.group(1)) if trips else 1) * (executed(body) + executed(cond))
-                elif op == "conditional":
-                    branches = re.search(r"branch_computations=\{([^}]*)\}", line)
-                    names = [b.strip().lstrip("%") for b in branches.group(1).split(",")] if branches else []
-                    n += 1 + max((executed(b) for b in names), default=0)
-                elif op == "call":
-                    n += executed(re.search(r"to_apply=%?([\w.\-]+)", line).group(1))
-                else:
-                    n += 1
-            memo[c] = n
-        return memo[c]
-
-    top = sum(1 for line in comps[entry] if (op := opcode(line)) is not None and op not in SKIP)
-    return top, executed(entry)
-
-
 # an instruction's result type, the first token after "name = " (a tuple's type has parentheses)
 _RESULT = re.compile(r"= (pred|[a-z]+\d+)\[([\d,]*)\]")
 _NAME = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = ")
@@ -107,44 +72,81 @@ def _elements(dims: str) -> int:
     return n
 
 
-def work(hlo: str) -> int:
-    """Element operations an optimised HLO module executes: per instruction (parameters,
-    constants, tuples, bitcasts, broadcasts and reshapes aside) its result's elements, a
-    reduction's its operand's;
-    fusions and calls counted by their instructions, a conditional by its largest branch, a
-    loop by its body and condition times its known trip count (once where XLA knows none)."""
+def _called(line: str, key: str) -> str:
+    return re.search(key + r"=%?([\w.\-]+)", line).group(1)
+
+
+def _branches(line: str) -> list[str]:
+    found = re.search(r"branch_computations=\{([^}]*)\}", line)
+    return [b.strip().lstrip("%") for b in found.group(1).split(",")] if found else []
+
+
+def _executed(hlo: str, count) -> int:
+    """``count(op, line, sizes, total)`` summed over the instructions the module's entry
+    executes (parameters, constants, tuples and bitcasts aside), a loop's body and condition
+    times its known trip count (once where XLA knows none); ``sizes``: the elements of the
+    computation's instructions so far, by name; ``total(computation)``: the same sum over a
+    called computation."""
     comps, entry = _computations(hlo)
     memo: dict[str, int] = {}
 
-    def ops(c: str) -> int:
+    def total(c: str) -> int:
         if c not in memo:
-            n, size = 0, {}
+            n, sizes = 0, {}
             for line in comps.get(c, []):
                 op = opcode(line)
-                name, m = _NAME.match(line), _RESULT.search(line)
-                if name and m:
-                    size[name.group(1)] = _elements(m.group(2))
-                if op is None or op in SKIP or op in _FREE:
+                name, res = _NAME.match(line), _RESULT.search(line)
+                if name and res:
+                    sizes[name.group(1)] = _elements(res.group(2))
+                if op is None or op in SKIP:
                     continue
                 if op == "while":
                     trips = re.search(r'"known_trip_count":\{"n":"(\d+)"', line)
-                    body = re.search(r"body=%?([\w.\-]+)", line).group(1)
-                    cond = re.search(r"condition=%?([\w.\-]+)", line).group(1)
-                    n += (int(trips.group(1)) if trips else 1) * (ops(body) + ops(cond))
-                elif op in ("fusion", "call"):
-                    n += ops(re.search(r"(?:calls|to_apply)=%?([\w.\-]+)", line).group(1))
-                elif op == "conditional":
-                    branches = re.search(r"branch_computations=\{([^}]*)\}", line)
-                    names = [b.strip().lstrip("%") for b in branches.group(1).split(",")] if branches else []
-                    n += max((ops(b) for b in names), default=0)
-                elif op in ("reduce", "reduce-window") and (r := _FIRST_OPERAND.search(line)):
-                    n += size.get(r.group(1), 1)
+                    n += (int(trips.group(1)) if trips else 1) * (total(_called(line, "body"))
+                                                                 + total(_called(line, "condition")))
                 else:
-                    n += _elements(m.group(2)) if m else 1
+                    n += count(op, line, sizes, total)
             memo[c] = n
         return memo[c]
 
-    return ops(entry)
+    return total(entry)
+
+
+def _kernel(op, line, sizes, total) -> int:
+    if op == "conditional":
+        return 1 + max((total(b) for b in _branches(line)), default=0)
+    if op == "call":
+        return total(_called(line, "to_apply"))
+    return 1
+
+
+def _operations(op, line, sizes, total) -> int:
+    if op in _FREE:
+        return 0
+    if op in ("fusion", "call"):
+        return total(_called(line, "calls" if op == "fusion" else "to_apply"))
+    if op == "conditional":
+        return max((total(b) for b in _branches(line)), default=0)
+    if op in ("reduce", "reduce-window") and (first := _FIRST_OPERAND.search(line)):
+        return sizes.get(first.group(1), 1)
+    res = _RESULT.search(line)
+    return _elements(res.group(2)) if res else 1
+
+
+def kernels(hlo: str) -> tuple[int, int]:
+    """(top-level kernels, kernels executed) of an optimised HLO module."""
+    comps, entry = _computations(hlo)
+    top = sum(1 for line in comps[entry] if (op := opcode(line)) is not None and op not in SKIP)
+    return top, _executed(hlo, _kernel)
+
+
+def work(hlo: str) -> int:
+    """Element operations an optimised HLO module executes: per instruction (parameters,
+    constants, tuples, bitcasts, broadcasts and reshapes aside) its result's elements, a
+    reduction's its operand's; fusions and calls counted by their instructions, a conditional
+    by its largest branch, a loop by its body and condition times its known trip count (once
+    where XLA knows none)."""
+    return _executed(hlo, _operations)
 
 
 def compiled_kernels(fn, *args) -> tuple[int, int, int]:
