@@ -13,11 +13,12 @@ exit) once per body. The stages are compiled apart, so XLA cannot fuse across th
 sum exceeds the whole step's count. All five limits, model-based torque rows, float64.
 
 ``work``: the element operations the compiled stage executes (:func:`work`), an estimate of
-its arithmetic that kernel counts do not show: each instruction's output elements (a
-reduction's: its operand's), fusions opened, loop bodies times their known trip counts as
-above. Two more rows give the plan's cost per curve sample (``build_plan`` evaluates
-(n − 1)·refine + 1 of them once per path): the sample (path derivatives, speed terms,
-velocity bound) and its velocity bound alone (velocity rows, feasibility search).
+its arithmetic that kernel counts do not show: each instruction's output elements
+(broadcasts and reshapes aside; a reduction's: its operand's), fusions opened, loop bodies
+times their known trip counts as above. Two more rows give the plan's cost per curve sample
+(``build_plan`` evaluates (n − 1)·refine + 1 of them once per path): the sample (path
+derivatives, speed terms, velocity bound) and its velocity bound alone (velocity rows,
+feasibility search).
 """
 
 from __future__ import annotations
@@ -81,13 +82,12 @@ def _branches(line: str) -> list[str]:
     return [b.strip().lstrip("%") for b in found.group(1).split(",")] if found else []
 
 
-def _executed(hlo: str, count) -> int:
-    """``count(op, line, sizes, total)`` summed over the instructions the module's entry
-    executes (parameters, constants, tuples and bitcasts aside), a loop's body and condition
-    times its known trip count (once where XLA knows none); ``sizes``: the elements of the
-    computation's instructions so far, by name; ``total(computation)``: the same sum over a
-    called computation."""
-    comps, entry = _computations(hlo)
+def _executed(comps: dict[str, list[str]], entry: str, count) -> int:
+    """``count(op, line, sizes, total)`` summed over the instructions that the entry
+    computation of :func:`_computations`' ``comps`` executes (parameters, constants, tuples
+    and bitcasts aside), a loop's body and condition times its known trip count (once where
+    XLA knows none); ``sizes``: the elements of the computation's instructions so far, by
+    name; ``total(computation)``: the same sum over a called computation."""
     memo: dict[str, int] = {}
 
     def total(c: str) -> int:
@@ -133,20 +133,22 @@ def _operations(op, line, sizes, total) -> int:
     return _elements(res.group(2)) if res else 1
 
 
-def kernels(hlo: str) -> tuple[int, int]:
-    """(top-level kernels, kernels executed) of an optimised HLO module."""
-    comps, entry = _computations(hlo)
+def kernels(hlo: str, parsed=None) -> tuple[int, int]:
+    """(top-level kernels, kernels executed) of an optimised HLO module (``parsed``: its
+    :func:`_computations`, where the caller has them)."""
+    comps, entry = parsed or _computations(hlo)
     top = sum(1 for line in comps[entry] if (op := opcode(line)) is not None and op not in SKIP)
-    return top, _executed(hlo, _kernel)
+    return top, _executed(comps, entry, _kernel)
 
 
-def work(hlo: str) -> int:
+def work(hlo: str, parsed=None) -> int:
     """Element operations an optimised HLO module executes: per instruction (parameters,
     constants, tuples, bitcasts, broadcasts and reshapes aside) its result's elements, a
     reduction's its operand's; fusions and calls counted by their instructions, a conditional
     by its largest branch, a loop by its body and condition times its known trip count (once
-    where XLA knows none)."""
-    return _executed(hlo, _operations)
+    where XLA knows none). ``parsed``: as for :func:`kernels`."""
+    comps, entry = parsed or _computations(hlo)
+    return _executed(comps, entry, _operations)
 
 
 def compiled_kernels(fn, *args) -> tuple[int, int, int]:
@@ -160,7 +162,8 @@ def compiled_kernels(fn, *args) -> tuple[int, int, int]:
         return fn(*jax.tree.unflatten(tree, [next(it) if k else x for x, k in zip(leaves, dyn, strict=True)]))
 
     hlo = jax.jit(g).lower(*[x for x, k in zip(leaves, dyn, strict=True) if k]).compile().as_text()
-    return (*kernels(hlo), work(hlo))
+    parsed = _computations(hlo)
+    return (*kernels(hlo, parsed), work(hlo, parsed))
 
 
 def stages(name: str, lookahead: int, curve: int) -> list[tuple[str, tuple[int, int, int]]]:
