@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._util.env import jaxlib_version, small_loop_threshold
 from ..bounds import check_plan
 from ..timelaw import Reference
 from ._scaler import Scaler, ScalerState, planned_step, scaler_init, with_plan, without_plan
@@ -117,11 +118,11 @@ class CompiledStep:
     The results are NumPy arrays (already computed: nothing to block on). ``compiled`` is
     the JAX executable (``compiled.as_text()``: its optimised HLO); ``flat_dtype`` the dtype
     of its one input and one output vector. ``loop``: compile the step inside a one-trip
-    while loop (True), as it is (False), or (None) inside one exactly where XLA_FLAGS sets
-    XLA:CPU's small-while-loop byte threshold
-    (``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=N``), which makes
-    XLA emit the loop as one call; without it the loop's body runs the same kernels as the
-    step as it is. ``loop`` is the form chosen.
+    while loop (True), as it is (False), or (None) inside one exactly where XLA:CPU emits
+    the loop as one call (:func:`small_loops`: jaxlib ≥ 0.12, or XLA_FLAGS setting XLA:CPU's
+    small-while-loop byte threshold,
+    ``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=N``); elsewhere
+    the loop's body runs the same kernels as the step as it is. ``loop`` is the form chosen.
     """
 
     def __init__(self, scaler: Scaler, state: ScalerState, measurement=None, loop: bool | None = None):
@@ -245,11 +246,20 @@ class CompiledStep:
 
 
 def small_loops() -> bool:
-    """Whether XLA_FLAGS sets XLA:CPU's small-while-loop byte threshold
-    (``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=N``), under which
-    XLA:CPU emits a while loop as one call: the form :class:`CompiledStep` picks by default.
-    XLA reads the flags when JAX starts its CPU backend, so set them before that."""
-    return "xla_cpu_small_while_loop_byte_threshold" in os.environ.get("XLA_FLAGS", "")
+    """Whether XLA:CPU emits a small while loop as one call, so that :class:`CompiledStep`
+    picks its loop form by default: jax's default backend is the CPU, and XLA_FLAGS sets a
+    positive small-while-loop byte threshold
+    (``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=N``) or, where it
+    sets none, jaxlib is 0.12 or newer, whose default threshold holds the whole step
+    (jaxlib 0.10 and 0.11 keep a small one). XLA reads the flags when JAX starts its CPU
+    backend, so set them before that."""
+    if jax.default_backend() != "cpu":
+        return False
+    threshold = small_loop_threshold(os.environ.get("XLA_FLAGS", ""))
+    if threshold is not None:
+        return threshold > 0
+    version = jaxlib_version()
+    return version is not None and version >= (0, 12)
 
 
 def _same(a, b) -> bool:

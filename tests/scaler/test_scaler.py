@@ -196,14 +196,25 @@ def test_float32_scale_runs_and_meets_limits():
 
 
 def test_compile_step_picks_its_form_by_the_small_loop_threshold(monkeypatch):
-    """The one-trip loop only where XLA_FLAGS sets XLA:CPU's small-while-loop threshold (else
-    the loop only adds the kernels XLA hoists out of it); both forms give the same step."""
+    """The one-trip loop only where XLA:CPU emits it as one call: XLA_FLAGS sets a positive
+    small-while-loop threshold, or jaxlib ≥ 0.12 sets a large one by default (elsewhere the
+    loop's body runs the plain step's kernels); both forms give the same step."""
+    from jaxscale.scaler import _online
     from jaxscale.scaler._online import CompiledStep, small_loops
 
-    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
-    assert not small_loops()
-    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000")
-    assert small_loops()
+    threshold = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold="
+    for version, flags, want in (((0, 10), "--xla_cpu_use_fusion_emitters=false", False),
+                                 ((0, 11), "", False),
+                                 (None, "", False),
+                                 ((0, 10), threshold + "1000000", True),
+                                 ((0, 12), "", True),
+                                 ((1, 0), "", True),
+                                 ((0, 12), threshold + "0", False)):
+        monkeypatch.setattr(_online, "jaxlib_version", lambda v=version: v)
+        monkeypatch.setenv("XLA_FLAGS", flags)
+        assert small_loops() is want, (version, flags)
+    monkeypatch.setattr(_online, "jaxlib_version", lambda: (0, 10))
+    monkeypatch.setenv("XLA_FLAGS", threshold + "1000000")
     sc = js.Scaler(js.paper.rp_ellipse(), js.BoundsEstimator(RP_LIMITS), dt=1e-3)  # kinematic: compiles fast
     st = js.scaler_init(sc)
     forms = [CompiledStep(sc, st), CompiledStep(sc, st, loop=False)]  # the flag's choice, and forced
@@ -238,6 +249,12 @@ def test_compile_step_loop_form_keeps_the_whole_step_in_its_loop():
                    dt=1e-3)
     hlo = CompiledStep(sc, js.scaler_init(sc), loop=True).compiled.as_text()
     comps, entry = sk._computations(hlo)
+    # the loop: a while, or (jaxlib >= 0.12, whose default threshold holds the step) a call of
+    # one, which XLA:CPU emits as one kernel
+    def is_loop(line):
+        op = sk.opcode(line)
+        return op == "while" or (op == "call" and 'xla_cpu_small_call="true"' in line)
+
     reads, kernels = set(), []  # the entry's instructions that read the input, and those of them that are kernels
     for line in comps[entry]:
         name, op = sk._NAME.match(line), sk.opcode(line)
@@ -245,8 +262,8 @@ def test_compile_step_loop_form_keeps_the_whole_step_in_its_loop():
             continue
         if op == "parameter" or reads & set(re.findall(r"%([\w.\-]+)", line.split("=", 1)[1])):
             reads.add(name.group(1))
-            if op is not None and op not in sk.SKIP and op != "while":
+            if op is not None and op not in sk.SKIP and not is_loop(line):
                 kernels.append(op)
-    assert any(sk.opcode(line) == "while" for line in comps[entry])
+    assert any(is_loop(line) for line in comps[entry])
     assert len(kernels) <= 4, kernels
     assert sk.kernels(hlo, (comps, entry))[0] <= 8

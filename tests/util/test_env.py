@@ -1,10 +1,11 @@
-"""Process set-up: where the command line keeps JAX's persistent compilation cache."""
+"""Process set-up: where the command line keeps JAX's persistent compilation cache, and the
+XLA options read from XLA_FLAGS."""
 
 import os
 import subprocess
 import sys
 
-from jaxscale._util.env import compilation_cache_dir
+from jaxscale._util.env import compilation_cache_dir, small_loop_threshold
 
 
 def test_cache_dir_default_follows_xdg_and_home():
@@ -30,3 +31,15 @@ def test_command_line_setup_writes_compiled_programs_to_the_cache(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert abs(float(out.stdout.split()[-1]) - 1.8414709848078965) < 1e-12
     assert any(p.name.endswith("-cache") for p in cache.iterdir())
+
+
+def test_small_loop_threshold_read_from_the_backend_options():
+    key = "xla_cpu_small_while_loop_byte_threshold"
+    assert small_loop_threshold("") is None
+    assert small_loop_threshold("--xla_cpu_use_fusion_emitters=false") is None
+    assert small_loop_threshold(f"--xla_backend_extra_options={key}=1000000000") == 1000000000
+    # one entry of the option's comma-separated list, among other flags
+    assert small_loop_threshold(f"--xla_dump_to=/tmp/x --xla_backend_extra_options=a=1,{key}=0,b=2") == 0
+    assert small_loop_threshold(f"--xla_backend_extra_options={key}=big") == 2**62
+    # a flag of another name that ends with the option's text is not it
+    assert small_loop_threshold(f"--my_{key}=5") is None

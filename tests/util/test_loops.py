@@ -90,23 +90,31 @@ def test_tie_keeps_every_value_and_derivative():
 def test_vmapped_scale_batches_its_scan_body_once():
     """scale's initial state (u = 0 at rest) is tied to the scaler, so vmap batches the
     period's body in one pass of scan's fixpoint instead of two (docs/dev/architecture.md, loops)."""
-    batching = pytest.importorskip("jax._src.interpreters.batching")
-    sizes = []
-    original = batching.batch_jaxpr
+    import sys
 
-    def counting(jaxpr, *args, **kwargs):
-        sizes.append(len(jaxpr.jaxpr.eqns))
-        return original(jaxpr, *args, **kwargs)
+    batching = pytest.importorskip("jax._src.interpreters.batching")
+    sizes = []  # the bodies scan's batching rule batches (jax < 0.12 calls batch_jaxpr, later batch_jaxpr_axes)
+    names = [n for n in ("batch_jaxpr", "batch_jaxpr_axes") if hasattr(batching, n)]
+    originals = {n: getattr(batching, n) for n in names}
+
+    def counting(name):
+        def f(jaxpr, *args, **kwargs):
+            if sys._getframe(1).f_code.co_name == "_scan_batching_rule":
+                sizes.append(len(jaxpr.jaxpr.eqns))
+            return originals[name](jaxpr, *args, **kwargs)
+        return f
 
     sc = js.Scaler(js.paper.rp_ellipse(),
                    js.BoundsEstimator(js.paper.rp_limits()._replace(tau=None, taud=None)), dt=1e-3)
     law = js.constant_speed(1.0)
     limits = jax.tree.map(lambda x: jnp.stack([x, 0.9 * x]), sc.estimator.limits)
-    batching.batch_jaxpr = counting
+    for n in names:
+        setattr(batching, n, counting(n))
     try:
         jax.make_jaxpr(jax.vmap(
             lambda lim: js.scale(js.scaler.with_estimator(sc, limits=lim), law, 20).traversal_time))(limits)
     finally:
-        batching.batch_jaxpr = original
-    assert sizes, "scan's batching rule no longer calls batching.batch_jaxpr"
+        for n in names:
+            setattr(batching, n, originals[n])
+    assert sizes, "scan's batching rule no longer calls batching.batch_jaxpr or batch_jaxpr_axes"
     assert sizes.count(max(sizes)) == 1, sorted(sizes)[-4:]
