@@ -39,11 +39,11 @@ def small_loop_threshold(xla_flags: str) -> int | None:
         name, _, value = token.partition("=")
         if name != "--xla_backend_extra_options":
             continue
-        for entry in value.split(","):
+        for entry in value.strip("'\"").split(","):
             key, _, n = entry.partition("=")
             if key.strip() == SMALL_LOOP_OPTION:
                 try:
-                    found = int(n)
+                    found = int(n.strip())
                 except ValueError:
                     found = 2**62
     return found

@@ -41,5 +41,6 @@ def test_small_loop_threshold_read_from_the_backend_options():
     # one entry of the option's comma-separated list, among other flags
     assert small_loop_threshold(f"--xla_dump_to=/tmp/x --xla_backend_extra_options=a=1,{key}=0,b=2") == 0
     assert small_loop_threshold(f"--xla_backend_extra_options={key}=big") == 2**62
+    assert small_loop_threshold(f'--xla_backend_extra_options="{key}=7,b=1"') == 7  # quoted in a shell file
     # a flag of another name that ends with the option's text is not it
     assert small_loop_threshold(f"--my_{key}=5") is None
