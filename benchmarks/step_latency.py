@@ -34,9 +34,9 @@ import sys
 import time
 import warnings
 
-from jaxscale._util.env import set_default_xla_flags
+from jaxscale._util.env import SMALL_LOOP_OPTION, set_default_xla_flags
 
-SMALL_LOOPS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
+SMALL_LOOPS = f"--xla_backend_extra_options={SMALL_LOOP_OPTION}=1000000000"
 set_default_xla_flags(SMALL_LOOPS if "--small-loops" in sys.argv else "")
 import jax  # noqa: E402
 
